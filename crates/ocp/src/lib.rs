@@ -1,0 +1,72 @@
+//! # nanompc-ocp: a small, exact, heap-free NMPC engine
+//!
+//! Nonlinear model predictive control by direct multiple shooting and Gauss-Newton SQP, in the
+//! real-time-iteration form (Diehl's RTI, as in acados' `SQP_RTI`), for `no_std` targets:
+//!
+//! - [`dual`]: forward-mode dual numbers, so dynamics written once give exact Jacobians;
+//! - [`model`]: the model trait, `x' = f(x, u, p)` with const dimensions `NX`, `NU`;
+//! - [`integrator`]: explicit Runge-Kutta by Butcher tableau, with exact sensitivities;
+//! - [`ocp`]: horizon, linear least-squares cost on `y = [x; u]`, input bounds;
+//! - [`qp`]: a dense primal-dual interior-point method for box-constrained QPs (Cholesky);
+//! - [`rti`]: condensing, the `prepare` / `feedback` phases and full SQP;
+//! - [`status`]: [`Status`] (how a solve ended) and [`Error`] (why it failed).
+//!
+//! Everything is generic over [`Real`] (`f32` and `f64`). The solver owns one buffer of
+//! [`rti::buffer_len`] numbers supplied by the caller; `prepare`, `feedback` and `solve` never
+//! allocate, never panic on data and never print.
+//!
+//! ```
+//! use nanompc_ocp::{Erk, LsqCost, Model, Ocp, RtiSolver, Scalar, SolverSettings};
+//!
+//! /// A double integrator: x = [position, velocity], u = [acceleration].
+//! struct DoubleIntegrator;
+//! impl Model<f64, 2, 1> for DoubleIntegrator {
+//!     type Param = ();
+//!     fn dynamics<S: Scalar<f64>>(&self, x: &[S; 2], u: &[S; 1], _: &(), dx: &mut [S; 2]) {
+//!         dx[0] = x[1];
+//!         dx[1] = u[0];
+//!     }
+//!     fn safe_input(&self, _: &()) -> [f64; 1] { [0.0] }
+//! }
+//!
+//! let ocp = Ocp {
+//!     n: 20,
+//!     tf: 2.0,
+//!     cost: LsqCost::diagonal([10.0, 1.0], [0.1], [10.0, 1.0]),
+//!     u_min: [-1.0],
+//!     u_max: [1.0],
+//! };
+//! let buf = vec![0.0; nanompc_ocp::buffer_len(2, 1, ocp.n)];
+//! let mut solver =
+//!     RtiSolver::new(DoubleIntegrator, Erk::rk4(1), (), ocp, SolverSettings::default(), buf)
+//!         .unwrap();
+//! // Reference: the origin (set_reference defaults to zeros already). Start 1 m away, at rest.
+//! let x0 = [1.0, 0.0];
+//! solver.initialize(&x0, &[0.0]);
+//! let info = solver.solve(&x0).unwrap();
+//! assert_eq!(info.status, nanompc_ocp::Status::Converged);
+//! // Full braking at the lower bound, to the QP tolerance.
+//! assert!((solver.command()[0] + 1.0).abs() < 1e-6);
+//! ```
+
+#![no_std]
+#![warn(missing_docs)]
+
+pub mod dual;
+pub mod integrator;
+pub mod linalg;
+pub mod model;
+pub mod ocp;
+pub mod qp;
+pub mod real;
+pub mod rti;
+pub mod status;
+
+pub use dual::Dual;
+pub use integrator::{ButcherTableau, Erk, Integrator};
+pub use model::Model;
+pub use ocp::{LsqCost, Ocp};
+pub use qp::{IpmSettings, QpInfo, QpStatus};
+pub use real::{Real, Scalar};
+pub use rti::{RtiSolver, SolveInfo, SolverSettings, WarmStart, buffer_len};
+pub use status::{Error, Status};

@@ -1,0 +1,192 @@
+//! Floating-point scalars (`f32`, `f64`) and the scalar interface model code is written against.
+//!
+//! [`Real`] is the engine's floating-point type: the solver, the integrator and the QP are generic
+//! over it, and both `f32` (the Crazyflie's FPU) and `f64` are supported and tested.
+//!
+//! [`Scalar`] is what a model's dynamics are written in. Every `Real` is a `Scalar` of itself, and
+//! so is [`crate::dual::Dual`]: dynamics written once, generic over `S: Scalar<T>`, can be evaluated
+//! plainly or with exact forward-mode derivatives.
+
+use core::fmt::Debug;
+use core::ops::{Add, AddAssign, Div, DivAssign, Mul, MulAssign, Neg, Sub, SubAssign};
+
+/// A floating-point number the engine computes in: implemented for `f32` and `f64`.
+pub trait Real:
+    Copy
+    + Debug
+    + Default
+    + PartialOrd
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+    + AddAssign
+    + SubAssign
+    + MulAssign
+    + DivAssign
+    + Scalar<Self>
+    + 'static
+{
+    /// 0
+    const ZERO: Self;
+    /// 1
+    const ONE: Self;
+    /// Machine epsilon.
+    const EPSILON: Self;
+    /// Positive infinity (an absent bound).
+    const INFINITY: Self;
+    /// Converts a constant. Used with literals, which the compiler folds, so no `f64`
+    /// arithmetic reaches an `f32` build's hot path.
+    fn of(v: f64) -> Self;
+    /// Widens to `f64` (reporting only; never used in the solver's arithmetic).
+    fn to_f64(self) -> f64;
+    /// Absolute value.
+    fn abs(self) -> Self;
+    /// Whether the value is neither NaN nor infinite.
+    fn is_finite(self) -> bool;
+    /// The larger of two values (NaN-propagation is not specified).
+    #[inline(always)]
+    fn max(self, other: Self) -> Self {
+        if self > other { self } else { other }
+    }
+    /// The smaller of two values.
+    #[inline(always)]
+    fn min(self, other: Self) -> Self {
+        if self < other { self } else { other }
+    }
+    /// `self^3`.
+    #[inline(always)]
+    fn cube(self) -> Self {
+        self * self * self
+    }
+}
+
+/// The arithmetic a model's dynamics may use: implemented by every [`Real`] and by
+/// [`crate::dual::Dual`], so one function yields both values and exact derivatives.
+///
+/// Mixed operations with the underlying real (`s * t`, `s + t`) are available so that model
+/// parameters stay plain numbers.
+pub trait Scalar<T>:
+    Copy
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+    + Add<T, Output = Self>
+    + Sub<T, Output = Self>
+    + Mul<T, Output = Self>
+    + Div<T, Output = Self>
+{
+    /// A constant (derivative zero).
+    fn cst(v: T) -> Self;
+    /// The value part.
+    fn re(self) -> T;
+    /// Square root. For `f32` on Cortex-M4F targets, the hardware `vsqrt.f32` instruction.
+    fn sqrt(self) -> Self;
+    /// Sine.
+    fn sin(self) -> Self;
+    /// Cosine.
+    fn cos(self) -> Self;
+}
+
+macro_rules! impl_real {
+    ($t:ty, $sqrt:path, $sin:path, $cos:path) => {
+        impl Real for $t {
+            const ZERO: Self = 0.0;
+            const ONE: Self = 1.0;
+            const EPSILON: Self = <$t>::EPSILON;
+            const INFINITY: Self = <$t>::INFINITY;
+            #[inline(always)]
+            fn of(v: f64) -> Self {
+                v as $t
+            }
+            #[inline(always)]
+            fn to_f64(self) -> f64 {
+                self as f64
+            }
+            #[inline(always)]
+            fn abs(self) -> Self {
+                <$t>::abs(self)
+            }
+            #[inline(always)]
+            fn is_finite(self) -> bool {
+                <$t>::is_finite(self)
+            }
+        }
+        impl Scalar<$t> for $t {
+            #[inline(always)]
+            fn cst(v: $t) -> Self {
+                v
+            }
+            #[inline(always)]
+            fn re(self) -> $t {
+                self
+            }
+            #[inline(always)]
+            fn sqrt(self) -> Self {
+                $sqrt(self)
+            }
+            #[inline(always)]
+            fn sin(self) -> Self {
+                $sin(self)
+            }
+            #[inline(always)]
+            fn cos(self) -> Self {
+                $cos(self)
+            }
+        }
+    };
+}
+
+impl_real!(f64, sqrt_f64, libm::sin, libm::cos);
+impl_real!(f32, sqrt_f32, libm::sinf, libm::cosf);
+
+#[inline(always)]
+fn sqrt_f64(v: f64) -> f64 {
+    libm::sqrt(v)
+}
+
+/// `f32` square root: the FPU instruction where there is one, libm elsewhere.
+#[inline(always)]
+fn sqrt_f32(v: f32) -> f32 {
+    #[cfg(all(target_arch = "arm", target_feature = "vfp2"))]
+    {
+        let r: f32;
+        // SAFETY: `vsqrt.f32` reads one FPU register and writes another; it has no memory
+        // effects and is available on every core with a single-precision FPU (vfp2 and later).
+        unsafe {
+            core::arch::asm!("vsqrt.f32 {r}, {v}", r = out(sreg) r, v = in(sreg) v,
+                options(pure, nomem, nostack));
+        }
+        r
+    }
+    #[cfg(not(all(target_arch = "arm", target_feature = "vfp2")))]
+    {
+        libm::sqrtf(v)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sqrt_matches_reference() {
+        for &v in &[0.0f64, 1e-12, 0.25, 2.0, 1e6] {
+            assert!((Scalar::sqrt(v) - v.powf(0.5)).abs() <= 1e-15 * (1.0 + v));
+            let vf = v as f32;
+            assert!((Scalar::sqrt(vf) - vf.powf(0.5)).abs() <= 1e-6 * (1.0 + vf));
+        }
+    }
+
+    #[test]
+    fn min_max_and_conversion() {
+        assert_eq!(Real::max(1.0f64, 2.0), 2.0);
+        assert_eq!(Real::min(1.0f32, 2.0), 1.0);
+        assert_eq!(f32::of(0.5), 0.5f32);
+        assert!(!Real::is_finite(f64::NAN));
+        assert!(!Real::is_finite(f32::INFINITY));
+    }
+}

@@ -1,0 +1,801 @@
+//! Gauss-Newton SQP: the real-time iteration (`prepare` / `feedback`) and full SQP (`solve`).
+//!
+//! # Storage
+//! The solver owns one buffer of `T` (any `B: AsMut<[T]>`: a `Vec` on a host, a static array on a
+//! microcontroller) of [`buffer_len`]`(NX, NU, N)` numbers, so the horizon `N` is a run-time value
+//! while the state and input sizes stay compile-time constants. The buffer is carved into typed
+//! blocks once per call; nothing is allocated after construction.
+//!
+//! # One iteration
+//! *prepare* integrates every shooting interval with sensitivities `A_k = dF/dx`, `B_k = dF/du`,
+//! forms the gaps `c_k = F(x_k, u_k) - x_{k+1}`, condenses the Hessian of the QP in the input steps
+//! by a backward recursion that never forms the full sensitivity matrix, and factorises it.
+//! *feedback* takes the measured state, computes the condensed gradient with one forward and one
+//! backward sweep, solves the box QP (the unconstrained minimiser when it is inside the bounds,
+//! which is then exact; the interior-point method otherwise), expands the state steps and
+//! updates the iterate.
+
+use crate::integrator::Integrator;
+use crate::linalg::{cholesky_packed, cholesky_solve_packed, packed_len, row_start, symv_packed};
+use crate::model::Model;
+use crate::ocp::Ocp;
+use crate::qp::{BoxQp, IpmSettings, IpmWork, QpStatus, ipm_work_len, solve_box_qp};
+use crate::real::Real;
+use crate::status::{Error, Status};
+
+/// How the iterate is initialised at each new control instant.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum WarmStart {
+    /// Start from the previous solution as it is (acados' default).
+    Keep,
+    /// Shift the previous solution one stage forward, repeating the last stage.
+    Shift,
+}
+
+impl WarmStart {
+    /// The name used in logs and summaries.
+    pub fn name(self) -> &'static str {
+        match self {
+            WarmStart::Keep => "keep",
+            WarmStart::Shift => "shift",
+        }
+    }
+}
+
+/// Solver options.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SolverSettings<T> {
+    /// Interior-point options for the QP.
+    pub qp: IpmSettings<T>,
+    /// Full SQP iteration limit (the paper: 200).
+    pub sqp_max_iter: usize,
+    /// Full SQP stops when the KKT residual is below this (the paper: 1e-4).
+    pub sqp_tol: T,
+    /// Initialisation of each new RTI step.
+    pub warm_start: WarmStart,
+}
+
+impl<T: Real> Default for SolverSettings<T> {
+    fn default() -> Self {
+        Self {
+            qp: IpmSettings::default(),
+            sqp_max_iter: 200,
+            sqp_tol: T::of(1e-4),
+            warm_start: WarmStart::Keep,
+        }
+    }
+}
+
+impl<T: Real> SolverSettings<T> {
+    /// Checks every field.
+    pub fn validate(&self) -> Result<(), Error> {
+        self.qp
+            .validate()
+            .map_err(|_| Error::InvalidSettings("qp: tol > 0, max_iter >= 1, 0 < tau < 1"))?;
+        if self.sqp_max_iter == 0 {
+            return Err(Error::InvalidSettings("sqp_max_iter: must be at least 1"));
+        }
+        if !(self.sqp_tol > T::ZERO && self.sqp_tol.is_finite()) {
+            return Err(Error::InvalidSettings(
+                "sqp_tol: must be positive and finite",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// What one RTI feedback or one full SQP solve reports.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SolveInfo<T> {
+    /// How it ended.
+    pub status: Status,
+    /// SQP iterations (1 for an RTI step).
+    pub sqp_iterations: usize,
+    /// Interior-point iterations, summed over SQP iterations (0 when the unconstrained minimiser
+    /// was inside the bounds).
+    pub qp_iterations: usize,
+    /// Final KKT residual of the (last) QP.
+    pub qp_kkt: T,
+    /// NLP KKT residual: max of the gaps, the initial-state mismatch and the projected reduced
+    /// gradient, evaluated at the last linearisation (full SQP only; NaN after an RTI step).
+    pub kkt: T,
+}
+
+/// The number of `T`s the solver's buffer needs for horizon `n`.
+pub const fn buffer_len(nx: usize, nu: usize, n: usize) -> usize {
+    let nv = n * nu;
+    (n + 1) * nx * 4 // x, xref, dx, lam
+        + n * nu * 2 // u, uref
+        + n * nx * (nx + nu + 1) // A, B, c
+        + packed_len(nv) // H
+        + nv * 3 // g, lb, ub
+        + ipm_work_len(nv)
+}
+
+struct Views<'a, T, const NX: usize, const NU: usize> {
+    x: &'a mut [[T; NX]],
+    xref: &'a mut [[T; NX]],
+    dx: &'a mut [[T; NX]],
+    lam: &'a mut [[T; NX]],
+    u: &'a mut [[T; NU]],
+    uref: &'a mut [[T; NU]],
+    a: &'a mut [[[T; NX]; NX]],
+    b: &'a mut [[[T; NU]; NX]],
+    c: &'a mut [[T; NX]],
+    h: &'a mut [T],
+    g: &'a mut [T],
+    lb: &'a mut [T],
+    ub: &'a mut [T],
+    ipm: &'a mut [T],
+}
+
+fn take<'a, T>(buf: &mut &'a mut [T], len: usize) -> &'a mut [T] {
+    let b = core::mem::take(buf);
+    let (head, tail) = b.split_at_mut(len);
+    *buf = tail;
+    head
+}
+
+fn take_rows<'a, T, const C: usize>(buf: &mut &'a mut [T], rows: usize) -> &'a mut [[T; C]] {
+    take(buf, rows * C).as_chunks_mut::<C>().0
+}
+
+fn views<T, const NX: usize, const NU: usize>(n: usize, buf: &mut [T]) -> Views<'_, T, NX, NU> {
+    let nv = n * NU;
+    let mut r = buf;
+    let x = take_rows::<T, NX>(&mut r, n + 1);
+    let xref = take_rows::<T, NX>(&mut r, n + 1);
+    let dx = take_rows::<T, NX>(&mut r, n + 1);
+    let lam = take_rows::<T, NX>(&mut r, n + 1);
+    let u = take_rows::<T, NU>(&mut r, n);
+    let uref = take_rows::<T, NU>(&mut r, n);
+    let a = take(&mut r, n * NX * NX)
+        .as_chunks_mut::<NX>()
+        .0
+        .as_chunks_mut::<NX>()
+        .0;
+    let b = take(&mut r, n * NX * NU)
+        .as_chunks_mut::<NU>()
+        .0
+        .as_chunks_mut::<NX>()
+        .0;
+    let c = take_rows::<T, NX>(&mut r, n);
+    let h = take(&mut r, packed_len(nv));
+    let g = take(&mut r, nv);
+    let lb = take(&mut r, nv);
+    let ub = take(&mut r, nv);
+    let ipm = take(&mut r, ipm_work_len(nv));
+    Views {
+        x,
+        xref,
+        dx,
+        lam,
+        u,
+        uref,
+        a,
+        b,
+        c,
+        h,
+        g,
+        lb,
+        ub,
+        ipm,
+    }
+}
+
+/// Gauss-Newton SQP solver for one [`Ocp`] with model `M` and integrator `I`, storage `B`.
+#[derive(Debug)]
+pub struct RtiSolver<T, M, I, B, const NX: usize, const NU: usize>
+where
+    T: Real,
+    M: Model<T, NX, NU>,
+{
+    model: M,
+    integrator: I,
+    param: M::Param,
+    ocp: Ocp<T, NX, NU>,
+    settings: SolverSettings<T>,
+    buf: B,
+    dt: T,
+    /// The stage weights scaled by dt.
+    q_dt: [[T; NX]; NX],
+    s_dt: [[T; NX]; NU],
+    r_dt: [[T; NU]; NU],
+    /// `buf`'s IPM factor holds the Cholesky factor of the condensed Hessian.
+    prepared: bool,
+    /// A feedback has updated the iterate since the last prepare (a shift is due).
+    fresh_solution: bool,
+    u0: [T; NU],
+}
+
+impl<T, M, I, B, const NX: usize, const NU: usize> RtiSolver<T, M, I, B, NX, NU>
+where
+    T: Real,
+    M: Model<T, NX, NU>,
+    I: Integrator<T, M, NX, NU>,
+    B: AsMut<[T]> + AsRef<[T]>,
+{
+    /// The buffer length this solver type needs for horizon `n`.
+    pub const fn buffer_len(n: usize) -> usize {
+        buffer_len(NX, NU, n)
+    }
+
+    /// Builds a solver. The iterate starts at all-zero states and the model's safe input; call
+    /// [`Self::initialize`] with the first measured state before the first solve.
+    pub fn new(
+        model: M,
+        integrator: I,
+        param: M::Param,
+        ocp: Ocp<T, NX, NU>,
+        settings: SolverSettings<T>,
+        mut buf: B,
+    ) -> Result<Self, Error> {
+        ocp.validate()?;
+        settings.validate()?;
+        if NX == 0 || NU == 0 {
+            return Err(Error::InvalidSettings(
+                "dimensions: NX and NU must be at least 1",
+            ));
+        }
+        if buf.as_mut().len() < buffer_len(NX, NU, ocp.n) {
+            return Err(Error::BufferTooSmall);
+        }
+        let dt = ocp.dt();
+        let mut q_dt = ocp.cost.q;
+        let mut s_dt = ocp.cost.s;
+        let mut r_dt = ocp.cost.r;
+        q_dt.iter_mut().flatten().for_each(|v| *v *= dt);
+        s_dt.iter_mut().flatten().for_each(|v| *v *= dt);
+        r_dt.iter_mut().flatten().for_each(|v| *v *= dt);
+        buf.as_mut().iter_mut().for_each(|v| *v = T::ZERO);
+        let u_safe = model.safe_input(&param);
+        let mut s = Self {
+            model,
+            integrator,
+            param,
+            ocp,
+            settings,
+            buf,
+            dt,
+            q_dt,
+            s_dt,
+            r_dt,
+            prepared: false,
+            fresh_solution: false,
+            u0: u_safe,
+        };
+        s.initialize(&[T::ZERO; NX], &u_safe);
+        Ok(s)
+    }
+
+    /// Sets every state of the iterate to `x` and every input to `u` (the cold start).
+    pub fn initialize(&mut self, x: &[T; NX], u: &[T; NU]) {
+        let v = views::<T, NX, NU>(self.ocp.n, self.buf.as_mut());
+        v.x.iter_mut().for_each(|r| *r = *x);
+        v.u.iter_mut().for_each(|r| *r = *u);
+        self.prepared = false;
+        self.fresh_solution = false;
+    }
+
+    /// The horizon `N`.
+    pub fn horizon(&self) -> usize {
+        self.ocp.n
+    }
+
+    /// The shooting interval `dt`.
+    pub fn dt(&self) -> T {
+        self.dt
+    }
+
+    /// The problem being solved.
+    pub fn ocp(&self) -> &Ocp<T, NX, NU> {
+        &self.ocp
+    }
+
+    /// The settings in use.
+    pub fn settings(&self) -> &SolverSettings<T> {
+        &self.settings
+    }
+
+    /// The model parameters.
+    pub fn param(&self) -> &M::Param {
+        &self.param
+    }
+
+    /// Replaces the model parameters (takes effect at the next prepare).
+    pub fn set_param(&mut self, p: M::Param) {
+        self.param = p;
+        self.prepared = false;
+    }
+
+    /// The model.
+    pub fn model(&self) -> &M {
+        &self.model
+    }
+
+    /// Sets the reference of stage `k < N`: `x` for the state part, `u` for the input part of `yref_k`.
+    /// A non-finite value is stored and reported as [`Error::NonFiniteReference`] by the next feedback.
+    pub fn set_reference(&mut self, k: usize, x: &[T; NX], u: &[T; NU]) -> Result<(), Error> {
+        if k >= self.ocp.n {
+            return Err(Error::StageOutOfRange);
+        }
+        let v = views::<T, NX, NU>(self.ocp.n, self.buf.as_mut());
+        v.xref[k] = *x;
+        v.uref[k] = *u;
+        Ok(())
+    }
+
+    /// Sets the terminal reference `xref_N`.
+    pub fn set_terminal_reference(&mut self, x: &[T; NX]) {
+        let n = self.ocp.n;
+        let v = views::<T, NX, NU>(n, self.buf.as_mut());
+        v.xref[n] = *x;
+    }
+
+    /// The command to apply: the first input of the last solution, or the model's safe input
+    /// after an error.
+    pub fn command(&self) -> [T; NU] {
+        self.u0
+    }
+
+    /// State `k <= N` of the current iterate.
+    pub fn state(&self, k: usize) -> Option<[T; NX]> {
+        let n = self.ocp.n;
+        let off = k * NX;
+        (k <= n).then(|| {
+            let s = &self.buf.as_ref()[off..off + NX];
+            core::array::from_fn(|i| s[i])
+        })
+    }
+
+    /// Input `k < N` of the current iterate.
+    pub fn input(&self, k: usize) -> Option<[T; NU]> {
+        let n = self.ocp.n;
+        let off = 4 * (n + 1) * NX + k * NU;
+        (k < n).then(|| {
+            let s = &self.buf.as_ref()[off..off + NU];
+            core::array::from_fn(|i| s[i])
+        })
+    }
+
+    /// RTI preparation phase, run before the next measurement arrives: (shift,) integrate with
+    /// sensitivities, condense the Hessian and factorise it.
+    pub fn prepare(&mut self) -> Result<(), Error> {
+        if self.fresh_solution && self.settings.warm_start == WarmStart::Shift {
+            let v = views::<T, NX, NU>(self.ocp.n, self.buf.as_mut());
+            v.x.copy_within(1.., 0);
+            let n = v.u.len();
+            v.u.copy_within(1.., 0);
+            v.u[n - 1] = v.u[n.saturating_sub(2)];
+        }
+        self.fresh_solution = false;
+        let r = self.linearize();
+        if r.is_err() {
+            self.fail();
+        }
+        r
+    }
+
+    /// RTI feedback phase: with the measured state `x0`, solve the QP, update the iterate and
+    /// return what happened; the input to apply is [`Self::command`].
+    pub fn feedback(&mut self, x0: &[T; NX]) -> Result<SolveInfo<T>, Error> {
+        if x0.iter().any(|v| !v.is_finite()) {
+            self.fail();
+            return Err(Error::NonFiniteState);
+        }
+        if !self.prepared {
+            self.fail();
+            return Err(Error::NotPrepared);
+        }
+        self.prepared = false;
+        let r = self.gradient(x0).and_then(|_| self.qp_step(x0, true));
+        match r {
+            Ok((status, it, qp_kkt)) => {
+                self.fresh_solution = true;
+                Ok(SolveInfo {
+                    status,
+                    sqp_iterations: 1,
+                    qp_iterations: it,
+                    qp_kkt,
+                    kkt: T::of(f64::NAN),
+                })
+            }
+            Err(e) => {
+                self.fail_reset(x0, e);
+                Err(e)
+            }
+        }
+    }
+
+    /// Full SQP from the current iterate with the measured state `x0`: Gauss-Newton steps until the
+    /// KKT residual is below `sqp_tol` or `sqp_max_iter` iterations.
+    pub fn solve(&mut self, x0: &[T; NX]) -> Result<SolveInfo<T>, Error> {
+        if x0.iter().any(|v| !v.is_finite()) {
+            self.fail();
+            return Err(Error::NonFiniteState);
+        }
+        let mut qp_iterations = 0;
+        let mut qp_kkt = T::ZERO;
+        for it in 0..=self.settings.sqp_max_iter {
+            let kkt = match self.linearize().and_then(|_| self.gradient(x0)) {
+                Ok(()) => self.nlp_kkt(x0),
+                Err(e) => {
+                    self.fail_reset(x0, e);
+                    return Err(e);
+                }
+            };
+            if kkt <= self.settings.sqp_tol || it == self.settings.sqp_max_iter {
+                self.prepared = false;
+                self.fresh_solution = true;
+                let status = if kkt <= self.settings.sqp_tol {
+                    Status::Converged
+                } else {
+                    Status::MaxIterations
+                };
+                self.u0 = self.input(0).unwrap_or(self.u0);
+                return Ok(SolveInfo {
+                    status,
+                    sqp_iterations: it,
+                    qp_iterations,
+                    qp_kkt,
+                    kkt,
+                });
+            }
+            match self.qp_step(x0, true) {
+                Ok((_, qi, k)) => {
+                    qp_iterations += qi;
+                    qp_kkt = k;
+                }
+                Err(e) => {
+                    self.fail_reset(x0, e);
+                    return Err(e);
+                }
+            }
+        }
+        unreachable_ok()
+    }
+
+    fn fail(&mut self) {
+        self.u0 = self.model.safe_input(&self.param);
+        self.prepared = false;
+    }
+
+    /// After a failure inside the solver: safe command, and an iterate the next call can start from.
+    fn fail_reset(&mut self, x0: &[T; NX], e: Error) {
+        self.fail();
+        if matches!(e, Error::NonFiniteResult | Error::Factorisation) {
+            let u = self.u0;
+            self.initialize(x0, &u);
+        }
+    }
+
+    /// Integration with sensitivities, gaps, condensed Hessian and its factor.
+    fn linearize(&mut self) -> Result<(), Error> {
+        let n = self.ocp.n;
+        let v = views::<T, NX, NU>(n, self.buf.as_mut());
+        for k in 0..n {
+            let xn = self.integrator.simulate_sens(
+                &self.model,
+                &self.param,
+                &v.x[k],
+                &v.u[k],
+                self.dt,
+                &mut v.a[k],
+                &mut v.b[k],
+            );
+            let mut ok = true;
+            for i in 0..NX {
+                v.c[k][i] = xn[i] - v.x[k + 1][i];
+                ok &= v.c[k][i].is_finite();
+                ok &= v.a[k][i]
+                    .iter()
+                    .chain(v.b[k][i].iter())
+                    .all(|x| x.is_finite());
+            }
+            if !ok {
+                return Err(Error::NonFiniteResult);
+            }
+        }
+        condense_hessian::<T, NX, NU>(
+            n,
+            v.a,
+            v.b,
+            &self.q_dt,
+            &self.s_dt,
+            &self.r_dt,
+            &self.ocp.cost.q_n,
+            v.h,
+        );
+        let nv = n * NU;
+        let work = IpmWork::from_slice(nv, v.ipm)?;
+        if !cholesky_packed(nv, v.h, &[], work.l) {
+            return Err(Error::Factorisation);
+        }
+        self.prepared = true;
+        Ok(())
+    }
+
+    /// Condensed gradient and step bounds for the measured state `x0` at the current linearisation.
+    fn gradient(&mut self, x0: &[T; NX]) -> Result<(), Error> {
+        let n = self.ocp.n;
+        let v = views::<T, NX, NU>(n, self.buf.as_mut());
+        // Free response of the linearised dynamics with zero input steps.
+        for i in 0..NX {
+            v.dx[0][i] = x0[i] - v.x[0][i];
+        }
+        for k in 0..n {
+            let mut next = v.c[k];
+            for i in 0..NX {
+                next[i] += dotn(&v.a[k][i], &v.dx[k]);
+            }
+            v.dx[k + 1] = next;
+        }
+        // Adjoint sweep.
+        let mut e = [T::ZERO; NX];
+        for i in 0..NX {
+            e[i] = v.x[n][i] - v.xref[n][i] + v.dx[n][i];
+        }
+        for i in 0..NX {
+            v.lam[n][i] = dotn(&self.ocp.cost.q_n[i], &e);
+        }
+        let mut finite = true;
+        for k in (0..n).rev() {
+            let mut ex = [T::ZERO; NX];
+            let mut eu = [T::ZERO; NU];
+            for i in 0..NX {
+                ex[i] = v.x[k][i] - v.xref[k][i] + v.dx[k][i];
+            }
+            for j in 0..NU {
+                eu[j] = v.u[k][j] - v.uref[k][j];
+            }
+            let lam_next = v.lam[k + 1];
+            for j in 0..NU {
+                let mut gj = dotn(&self.s_dt[j], &ex) + dotn(&self.r_dt[j], &eu);
+                for i in 0..NX {
+                    gj += v.b[k][i][j] * lam_next[i];
+                }
+                v.g[k * NU + j] = gj;
+                finite &= gj.is_finite();
+                v.lb[k * NU + j] = self.ocp.u_min[j] - v.u[k][j];
+                v.ub[k * NU + j] = self.ocp.u_max[j] - v.u[k][j];
+            }
+            let mut lk = [T::ZERO; NX];
+            for i in 0..NX {
+                let mut s = dotn(&self.q_dt[i], &ex);
+                for j in 0..NU {
+                    s += self.s_dt[j][i] * eu[j];
+                }
+                lk[i] = s;
+            }
+            for r in 0..NX {
+                let lr = lam_next[r];
+                for i in 0..NX {
+                    lk[i] += v.a[k][r][i] * lr;
+                }
+            }
+            v.lam[k] = lk;
+        }
+        if !finite {
+            let refs_ok = v
+                .xref
+                .iter()
+                .flatten()
+                .chain(v.uref.iter().flatten())
+                .all(|x| x.is_finite());
+            return Err(if refs_ok {
+                Error::NonFiniteResult
+            } else {
+                Error::NonFiniteReference
+            });
+        }
+        Ok(())
+    }
+
+    /// The NLP's KKT residual at the current linearisation (after `gradient`).
+    fn nlp_kkt(&mut self, x0: &[T; NX]) -> T {
+        let n = self.ocp.n;
+        let v = views::<T, NX, NU>(n, self.buf.as_mut());
+        let mut r = T::ZERO;
+        for i in 0..NX {
+            r = r.max((x0[i] - v.x[0][i]).abs());
+        }
+        for c in v.c.iter() {
+            for ci in c {
+                r = r.max(ci.abs());
+            }
+        }
+        for i in 0..n * NU {
+            // Projected gradient step of the reduced problem: 0 iff first-order optimal.
+            let p = (-v.g[i]).max(v.lb[i]).min(v.ub[i]);
+            r = r.max(p.abs());
+        }
+        r
+    }
+
+    /// Solves the condensed QP (factor of H ready in the IPM buffer), expands the step and updates
+    /// the iterate; sets the command. Returns (status, qp iterations, qp kkt).
+    fn qp_step(&mut self, x0: &[T; NX], _rti: bool) -> Result<(Status, usize, T), Error> {
+        let n = self.ocp.n;
+        let nv = n * NU;
+        let v = views::<T, NX, NU>(n, self.buf.as_mut());
+        let mut w = IpmWork::from_slice(nv, v.ipm)?;
+        // Unconstrained minimiser -H^{-1} g with the factor from the preparation phase.
+        for i in 0..nv {
+            w.z[i] = -v.g[i];
+        }
+        cholesky_solve_packed(nv, w.l, w.z);
+        let inside = (0..nv).all(|i| w.z[i] >= v.lb[i] && w.z[i] <= v.ub[i]);
+        let (status, iterations, kkt) = if inside {
+            // KKT of the QP with all multipliers zero: the residual of H z + g.
+            symv_packed(nv, v.h, w.z, w.rd);
+            let mut r = T::ZERO;
+            for i in 0..nv {
+                r = r.max((w.rd[i] + v.g[i]).abs());
+            }
+            (Status::Converged, 0, r)
+        } else {
+            let qp = BoxQp {
+                n: nv,
+                h: v.h,
+                g: v.g,
+                lb: v.lb,
+                ub: v.ub,
+            };
+            let info = solve_box_qp(&qp, &mut w, &self.settings.qp, true)?;
+            let st = if info.status == QpStatus::Solved {
+                Status::Converged
+            } else {
+                Status::QpNotConverged
+            };
+            (st, info.iterations, info.kkt)
+        };
+        // Expand and update.
+        let mut ok = true;
+        let du = &w.z[..nv];
+        for i in 0..NX {
+            v.dx[0][i] = x0[i] - v.x[0][i];
+        }
+        for k in 0..n {
+            let mut next = v.c[k];
+            for i in 0..NX {
+                next[i] += dotn(&v.a[k][i], &v.dx[k]) + dotn(&v.b[k][i], &du[k * NU..(k + 1) * NU]);
+            }
+            v.dx[k + 1] = next;
+            for i in 0..NX {
+                v.x[k][i] += v.dx[k][i];
+            }
+            for j in 0..NU {
+                v.u[k][j] += du[k * NU + j];
+                ok &= v.u[k][j].is_finite();
+            }
+        }
+        for i in 0..NX {
+            v.x[0][i] = x0[i];
+            v.x[n][i] += v.dx[n][i];
+            ok &= v.x[n][i].is_finite();
+        }
+        if !ok || !kkt.is_finite() {
+            return Err(Error::NonFiniteResult);
+        }
+        self.u0 = v.u[0];
+        Ok((status, iterations, kkt))
+    }
+}
+
+#[inline(always)]
+fn unreachable_ok<T>() -> Result<T, Error> {
+    // The loop above returns at `it == sqp_max_iter` at the latest.
+    Err(Error::InvalidSettings("sqp_max_iter"))
+}
+
+#[inline(always)]
+fn dotn<T: Real>(a: &[T], b: &[T]) -> T {
+    let mut s = T::ZERO;
+    for (x, y) in a.iter().zip(b.iter()) {
+        s += *x * *y;
+    }
+    s
+}
+
+/// Condensed Hessian `H` (packed lower triangle, block `(i, j)` = inputs of stages `i` and `j`):
+/// ```text
+///   P_N = W_N,  P_i = Q + A_i' P_{i+1} A_i
+///   H_ii = R + B_i' P_{i+1} B_i
+///   H_ij = K_i A_{i-1} ... A_{j+1} B_j  (i > j),   K_i = S + B_i' P_{i+1} A_i
+/// ```
+/// (`Q`, `S`, `R` already scaled by dt). O(N^2 NU NX^2) work, no N NX x N NU matrix formed.
+fn condense_hessian<T: Real, const NX: usize, const NU: usize>(
+    n: usize,
+    a: &[[[T; NX]; NX]],
+    b: &[[[T; NU]; NX]],
+    q: &[[T; NX]; NX],
+    s: &[[T; NX]; NU],
+    r: &[[T; NU]; NU],
+    q_n: &[[T; NX]; NX],
+    h: &mut [T],
+) {
+    let nv = n * NU;
+    let mut p = *q_n;
+    for i in (0..n).rev() {
+        let (ai, bi) = (&a[i], &b[i]);
+        // PA = P A_i, PB = P B_i.
+        let mut pa = [[T::ZERO; NX]; NX];
+        let mut pb = [[T::ZERO; NU]; NX];
+        for row in 0..NX {
+            for k in 0..NX {
+                let prk = p[row][k];
+                if prk != T::ZERO {
+                    for c in 0..NX {
+                        pa[row][c] += prk * ai[k][c];
+                    }
+                    for c in 0..NU {
+                        pb[row][c] += prk * bi[k][c];
+                    }
+                }
+            }
+        }
+        // H_ii = R + B' PB, K = S + B' PA.
+        let mut kmat = *s;
+        for jr in 0..NU {
+            for jc in 0..=jr {
+                let mut acc = r[jr][jc];
+                for k in 0..NX {
+                    acc += bi[k][jr] * pb[k][jc];
+                }
+                h[row_start(i * NU + jr) + i * NU + jc] = acc;
+            }
+            for c in 0..NX {
+                let mut acc = T::ZERO;
+                for k in 0..NX {
+                    acc += bi[k][jr] * pa[k][c];
+                }
+                kmat[jr][c] += acc;
+            }
+        }
+        // Off-diagonal blocks of block row i.
+        let mut m = kmat;
+        for j in (0..i).rev() {
+            let bj = &b[j];
+            for jr in 0..NU {
+                let base = row_start(i * NU + jr) + j * NU;
+                for jc in 0..NU {
+                    let mut acc = T::ZERO;
+                    for k in 0..NX {
+                        acc += m[jr][k] * bj[k][jc];
+                    }
+                    h[base + jc] = acc;
+                }
+            }
+            if j > 0 {
+                let aj = &a[j];
+                let mut mn = [[T::ZERO; NX]; NU];
+                for jr in 0..NU {
+                    for k in 0..NX {
+                        let mk = m[jr][k];
+                        if mk != T::ZERO {
+                            for c in 0..NX {
+                                mn[jr][c] += mk * aj[k][c];
+                            }
+                        }
+                    }
+                }
+                m = mn;
+            }
+        }
+        // P_i = Q + A_i' PA.
+        let mut pn = *q;
+        for rr in 0..NX {
+            for k in 0..NX {
+                let akr = ai[k][rr];
+                if akr != T::ZERO {
+                    for c in 0..NX {
+                        pn[rr][c] += akr * pa[k][c];
+                    }
+                }
+            }
+        }
+        p = pn;
+    }
+    debug_assert!(h.len() >= packed_len(nv));
+}

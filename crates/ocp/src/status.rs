@@ -1,0 +1,80 @@
+//! Outcomes of a solve: [`Status`] for how a successful call ended, [`Error`] for why it failed.
+
+use crate::qp::QpError;
+
+/// How a solve that produced a usable input ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum Status {
+    /// The QP (RTI) or the NLP (full SQP) was solved to its tolerance.
+    Converged,
+    /// Full SQP stopped at its iteration limit; the iterate is the last one.
+    MaxIterations,
+    /// The QP stopped at its iteration limit; its (strictly feasible) last iterate was applied.
+    QpNotConverged,
+}
+
+/// Why a call failed. After any error the solver's command is the model's safe input.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum Error {
+    /// The measured state contains NaN or infinity.
+    NonFiniteState,
+    /// A reference contains NaN or infinity.
+    NonFiniteReference,
+    /// Integration, condensing or the QP produced NaN or infinity (the iterate is reset).
+    NonFiniteResult,
+    /// The condensed Hessian or a Newton matrix was not positive definite.
+    Factorisation,
+    /// The work buffer is shorter than [`crate::rti::buffer_len`] asks for.
+    BufferTooSmall,
+    /// A stage index at or past the horizon.
+    StageOutOfRange,
+    /// A setting or problem field is out of range; the name says which.
+    InvalidSettings(&'static str),
+    /// `feedback` was called without a successful `prepare` since the last feedback.
+    NotPrepared,
+}
+
+impl From<QpError> for Error {
+    fn from(e: QpError) -> Self {
+        match e {
+            QpError::NonFiniteData => Error::NonFiniteResult,
+            QpError::EmptyBox => {
+                Error::InvalidSettings("input bounds: lower bound not below upper")
+            }
+            QpError::Factorisation => Error::Factorisation,
+            QpError::Dimension => Error::BufferTooSmall,
+            QpError::InvalidSettings => Error::InvalidSettings("qp"),
+            #[allow(unreachable_patterns)]
+            _ => Error::NonFiniteResult,
+        }
+    }
+}
+
+impl core::fmt::Display for Status {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(match self {
+            Status::Converged => "converged",
+            Status::MaxIterations => "max_iterations",
+            Status::QpNotConverged => "qp_not_converged",
+        })
+    }
+}
+
+impl core::fmt::Display for Error {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Error::NonFiniteState => f.write_str("non-finite measured state"),
+            Error::NonFiniteReference => f.write_str("non-finite reference"),
+            Error::NonFiniteResult => f.write_str("non-finite result"),
+            Error::Factorisation => {
+                f.write_str("factorisation failed (matrix not positive definite)")
+            }
+            Error::BufferTooSmall => f.write_str("work buffer too small"),
+            Error::StageOutOfRange => f.write_str("stage index out of range"),
+            Error::InvalidSettings(what) => write!(f, "invalid setting: {what}"),
+            Error::NotPrepared => f.write_str("feedback called before prepare"),
+        }
+    }
+}
