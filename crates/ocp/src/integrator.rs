@@ -218,3 +218,99 @@ where
         out
     }
 }
+
+/// An explicit Runge-Kutta method chosen at run time (1 to 4 stages: Euler, midpoint, Kutta's
+/// RK3, classic RK4), dispatched statically by a `match` per interval.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[non_exhaustive]
+pub enum AnyErk<T> {
+    /// Explicit Euler.
+    Euler(Erk<T, 1>),
+    /// Explicit midpoint.
+    Midpoint(Erk<T, 2>),
+    /// Kutta's third-order method.
+    Rk3(Erk<T, 3>),
+    /// Classic RK4.
+    Rk4(Erk<T, 4>),
+}
+
+impl<T: Real> AnyErk<T> {
+    /// The method with `stages` stages (1 to 4) and `steps` steps per interval, or `None`.
+    pub fn with_stages(stages: usize, steps: usize) -> Option<Self> {
+        if steps == 0 {
+            return None;
+        }
+        Some(match stages {
+            1 => AnyErk::Euler(Erk {
+                tableau: ButcherTableau::euler(),
+                steps,
+            }),
+            2 => AnyErk::Midpoint(Erk {
+                tableau: ButcherTableau::midpoint(),
+                steps,
+            }),
+            3 => AnyErk::Rk3(Erk {
+                tableau: ButcherTableau::rk3(),
+                steps,
+            }),
+            4 => AnyErk::Rk4(Erk {
+                tableau: ButcherTableau::rk4(),
+                steps,
+            }),
+            _ => return None,
+        })
+    }
+
+    /// Number of stages.
+    pub fn stages(&self) -> usize {
+        match self {
+            AnyErk::Euler(_) => 1,
+            AnyErk::Midpoint(_) => 2,
+            AnyErk::Rk3(_) => 3,
+            AnyErk::Rk4(_) => 4,
+        }
+    }
+
+    /// Steps per interval.
+    pub fn steps(&self) -> usize {
+        match self {
+            AnyErk::Euler(e) => e.steps,
+            AnyErk::Midpoint(e) => e.steps,
+            AnyErk::Rk3(e) => e.steps,
+            AnyErk::Rk4(e) => e.steps,
+        }
+    }
+}
+
+impl<T, M, const NX: usize, const NU: usize> Integrator<T, M, NX, NU> for AnyErk<T>
+where
+    T: Real,
+    M: Model<T, NX, NU>,
+{
+    fn simulate(&self, m: &M, p: &M::Param, x: &[T; NX], u: &[T; NU], h: T) -> [T; NX] {
+        match self {
+            AnyErk::Euler(e) => e.simulate(m, p, x, u, h),
+            AnyErk::Midpoint(e) => e.simulate(m, p, x, u, h),
+            AnyErk::Rk3(e) => e.simulate(m, p, x, u, h),
+            AnyErk::Rk4(e) => e.simulate(m, p, x, u, h),
+        }
+    }
+
+    fn simulate_sens(
+        &self,
+        m: &M,
+        p: &M::Param,
+        x: &[T; NX],
+        u: &[T; NU],
+        h: T,
+        a: &mut [[T; NX]; NX],
+        b: &mut [[T; NU]; NX],
+    ) -> [T; NX] {
+        match self {
+            AnyErk::Euler(e) => e.simulate_sens(m, p, x, u, h, a, b),
+            AnyErk::Midpoint(e) => e.simulate_sens(m, p, x, u, h, a, b),
+            AnyErk::Rk3(e) => e.simulate_sens(m, p, x, u, h, a, b),
+            AnyErk::Rk4(e) => e.simulate_sens(m, p, x, u, h, a, b),
+        }
+    }
+}

@@ -52,6 +52,7 @@
 #![no_std]
 #![warn(missing_docs)]
 
+pub mod condensing;
 pub mod dual;
 pub mod integrator;
 pub mod linalg;
@@ -63,7 +64,7 @@ pub mod rti;
 pub mod status;
 
 pub use dual::Dual;
-pub use integrator::{ButcherTableau, Erk, Integrator};
+pub use integrator::{AnyErk, ButcherTableau, Erk, Integrator};
 pub use model::Model;
 pub use ocp::{LsqCost, Ocp};
 pub use qp::{IpmSettings, QpInfo, QpStatus};

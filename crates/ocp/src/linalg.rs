@@ -18,76 +18,81 @@ pub const fn row_start(i: usize) -> usize {
     i * (i + 1) / 2
 }
 
-/// Dot product of two equally long slices.
+/// Dot product of two slices (over the shorter length).
 #[inline(always)]
 pub fn dot<T: Real>(a: &[T], b: &[T]) -> T {
     let n = a.len().min(b.len());
     let (a, b) = (&a[..n], &b[..n]);
-    // Four accumulators break the add-latency chain.
+    // Four accumulators break the add-latency chain; chunks_exact removes the bounds checks.
     let mut s = [T::ZERO; 4];
-    let chunks = n / 4;
-    for c in 0..chunks {
-        let i = 4 * c;
-        s[0] += a[i] * b[i];
-        s[1] += a[i + 1] * b[i + 1];
-        s[2] += a[i + 2] * b[i + 2];
-        s[3] += a[i + 3] * b[i + 3];
+    let (ac, bc) = (a.chunks_exact(4), b.chunks_exact(4));
+    let (ar, br) = (ac.remainder(), bc.remainder());
+    for (x, y) in ac.zip(bc) {
+        s[0] += x[0] * y[0];
+        s[1] += x[1] * y[1];
+        s[2] += x[2] * y[2];
+        s[3] += x[3] * y[3];
     }
-    for i in 4 * chunks..n {
-        s[0] += a[i] * b[i];
+    for (x, y) in ar.iter().zip(br) {
+        s[0] += *x * *y;
     }
     (s[0] + s[1]) + (s[2] + s[3])
 }
 
-/// In-place Cholesky factorisation `A = L L'` of a packed symmetric positive definite matrix,
-/// with `diag_add[i]` added to the diagonal of `A` first (pass an empty slice for none), reading
-/// `a` and writing `l` (they may not alias). Returns `false` if a pivot is not positive and
-/// finite (the matrix is not numerically positive definite); `l` is then unspecified.
-pub fn cholesky_packed<T: Real>(n: usize, a: &[T], diag_add: &[T], l: &mut [T]) -> bool {
-    for i in 0..n {
-        let ri = row_start(i);
-        for j in 0..=i {
-            let rj = row_start(j);
-            // s = A_ij - sum_{k<j} L_ik L_jk
-            let (li_head, lj) = if j < i {
-                let (head, tail) = l.split_at(ri);
-                (&tail[..j], &head[rj..rj + j])
-            } else {
-                (&l[ri..ri + j], &l[ri..ri + j])
-            };
-            let mut s = a[ri + j] - dot(li_head, lj);
-            if j < i {
-                s /= l[rj + j];
-                l[ri + j] = s;
-            } else {
-                if let Some(d) = diag_add.get(i) {
-                    s += *d;
-                }
-                if !(s > T::ZERO) || !s.is_finite() {
-                    return false;
-                }
-                l[ri + i] = s.sqrt();
-            }
+/// Cholesky factorisation `A + diag(d) = L L'` of a packed symmetric positive definite matrix
+/// (`d` may be empty: no shift), reading `a` and writing `l`.
+///
+/// The factor is stored packed with its diagonal *inverted*: `l[row_start(i) + i] = 1 / L_ii`, so
+/// that the factorisation and the solves multiply instead of divide. Returns `false` if a pivot is
+/// not positive and finite (the matrix is not numerically positive definite); `l` is then
+/// unspecified.
+pub fn cholesky_packed<T: Real>(n: usize, a: &[T], d: &[T], l: &mut [T]) -> bool {
+    if a.len() < packed_len(n) || l.len() < packed_len(n) {
+        return false;
+    }
+    // Column by column (left-looking): entry (i, j) is the dot product of the first j entries
+    // of rows i and j, both contiguous. The entries of one column are independent of each other,
+    // so their dot products overlap in the pipeline instead of forming one long dependency chain.
+    for j in 0..n {
+        let rj = row_start(j);
+        let (head, tail) = l.split_at_mut(rj + j + 1);
+        let rowj = &mut head[rj..];
+        let mut s = a[rj + j] - dot(&rowj[..j], &rowj[..j]);
+        if let Some(dj) = d.get(j) {
+            s += *dj;
+        }
+        if !(s > T::ZERO) || !s.is_finite() {
+            return false;
+        }
+        let inv = T::ONE / s.sqrt();
+        rowj[j] = inv;
+        let rowj = &rowj[..j];
+        let base = rj + j + 1;
+        for i in j + 1..n {
+            let ri = row_start(i);
+            let rowi = &mut tail[ri - base..ri - base + j + 1];
+            let v = a[ri + j] - dot(&rowi[..j], rowj);
+            rowi[j] = v * inv;
         }
     }
     true
 }
 
-/// Solves `L L' x = b` in place (`x` holds `b` on entry) with a packed Cholesky factor.
+/// Solves `L L' x = b` in place (`x` holds `b` on entry) with a factor from [`cholesky_packed`].
 pub fn cholesky_solve_packed<T: Real>(n: usize, l: &[T], x: &mut [T]) {
     // Forward: L y = b (row access).
     for i in 0..n {
         let ri = row_start(i);
         let s = x[i] - dot(&l[ri..ri + i], &x[..i]);
-        x[i] = s / l[ri + i];
+        x[i] = s * l[ri + i];
     }
-    // Backward: L' x = y (column access of L = row access of L', done as axpy by rows).
+    // Backward: L' x = y, as axpys with the rows of L.
     for i in (0..n).rev() {
         let ri = row_start(i);
-        let xi = x[i] / l[ri + i];
+        let xi = x[i] * l[ri + i];
         x[i] = xi;
-        for k in 0..i {
-            x[k] -= l[ri + k] * xi;
+        for (xk, lk) in x[..i].iter_mut().zip(&l[ri..ri + i]) {
+            *xk -= *lk * xi;
         }
     }
 }
@@ -145,12 +150,16 @@ mod tests {
             let (full, a) = spd(n, n as u64);
             let mut l = [0.0; 36];
             assert!(cholesky_packed(n, &a[..packed_len(n)], &[], &mut l));
-            // L L' == A to rounding (entries are O(n)).
+            // L L' == A to rounding (entries are O(n)); the stored diagonal is 1 / L_ii.
+            let lij = |i: usize, j: usize| {
+                let v = l[row_start(i) + j];
+                if i == j { 1.0 / v } else { v }
+            };
             for i in 0..n {
                 for j in 0..=i {
                     let mut acc = 0.0;
                     for k in 0..=j {
-                        acc += l[row_start(i) + k] * l[row_start(j) + k];
+                        acc += lij(i, k) * lij(j, k);
                     }
                     assert!((acc - full[i * 8 + j]).abs() < 1e-13, "n={n} ({i},{j})");
                 }

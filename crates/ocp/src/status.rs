@@ -52,13 +52,36 @@ impl From<QpError> for Error {
     }
 }
 
-impl core::fmt::Display for Status {
-    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        f.write_str(match self {
+impl Status {
+    /// A short machine-readable name (`converged`, `max_iterations`, `qp_not_converged`).
+    pub fn as_str(&self) -> &'static str {
+        match self {
             Status::Converged => "converged",
             Status::MaxIterations => "max_iterations",
             Status::QpNotConverged => "qp_not_converged",
-        })
+        }
+    }
+}
+
+impl Error {
+    /// A short machine-readable name (`non_finite_state`, ...).
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Error::NonFiniteState => "non_finite_state",
+            Error::NonFiniteReference => "non_finite_reference",
+            Error::NonFiniteResult => "non_finite_result",
+            Error::Factorisation => "factorisation_failed",
+            Error::BufferTooSmall => "buffer_too_small",
+            Error::StageOutOfRange => "stage_out_of_range",
+            Error::InvalidSettings(_) => "invalid_settings",
+            Error::NotPrepared => "not_prepared",
+        }
+    }
+}
+
+impl core::fmt::Display for Status {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(self.as_str())
     }
 }
 
