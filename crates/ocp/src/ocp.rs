@@ -117,7 +117,7 @@ impl<T: Real, const NX: usize, const NU: usize> Ocp<T, NX, NU> {
         }
         for i in 0..NU {
             let (lo, hi) = (self.u_min[i], self.u_max[i]);
-            if lo != lo || hi != hi || !(lo < hi) {
+            if lo.is_nan() || hi.is_nan() || !(lo < hi) {
                 return Err(Error::InvalidSettings(
                     "input bounds: need u_min < u_max, no NaN",
                 ));

@@ -18,7 +18,7 @@ use crate::real::Real;
 /// Interior-point options.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct IpmSettings<T> {
-    /// Stop when the stationarity residual and every complementarity product are below this.
+    /// Stop when the scaled KKT residual (see [`solve_box_qp`]) is below this.
     pub tol: T,
     /// Iteration limit.
     pub max_iter: usize,
@@ -88,7 +88,8 @@ pub struct QpInfo<T> {
     pub status: QpStatus,
     /// Interior-point iterations (each one factorisation).
     pub iterations: usize,
-    /// Final KKT residual: max of `|H z + g - lam + nu|_inf` and the complementarity products.
+    /// Final KKT residual: the largest of `|H z + g - lam + nu|_inf / (1 + |g|_inf)`, the
+    /// complementarity products and the slack residuals.
     pub kkt: T,
 }
 
@@ -118,21 +119,25 @@ pub struct IpmWork<'a, T> {
     pub lam: &'a mut [T],
     /// Multipliers of `z <= ub`.
     pub nu: &'a mut [T],
+    /// Slacks of the lower bounds, `z - lb`.
+    pub s: &'a mut [T],
+    /// Slacks of the upper bounds, `ub - z`.
+    pub t: &'a mut [T],
     /// Newton direction (primal).
     pub dz: &'a mut [T],
     /// Affine-scaling direction (primal).
     pub dz_aff: &'a mut [T],
     /// Stationarity residual.
     pub rd: &'a mut [T],
-    /// Diagonal of the barrier term, then scratch.
+    /// Diagonal of the barrier term.
     pub diag: &'a mut [T],
-    /// Cholesky factor of the Newton matrix.
+    /// Cholesky factor of the Newton matrix (see [`crate::linalg::cholesky_packed`]).
     pub l: &'a mut [T],
 }
 
 /// The number of `T`s [`IpmWork`] needs for `n` variables.
 pub const fn ipm_work_len(n: usize) -> usize {
-    7 * n + packed_len(n)
+    9 * n + packed_len(n)
 }
 
 impl<'a, T> IpmWork<'a, T> {
@@ -144,6 +149,8 @@ impl<'a, T> IpmWork<'a, T> {
         let (z, r) = buf.split_at_mut(n);
         let (lam, r) = r.split_at_mut(n);
         let (nu, r) = r.split_at_mut(n);
+        let (s, r) = r.split_at_mut(n);
+        let (t, r) = r.split_at_mut(n);
         let (dz, r) = r.split_at_mut(n);
         let (dz_aff, r) = r.split_at_mut(n);
         let (rd, r) = r.split_at_mut(n);
@@ -153,6 +160,8 @@ impl<'a, T> IpmWork<'a, T> {
             z,
             lam,
             nu,
+            s,
+            t,
             dz,
             dz_aff,
             rd,
@@ -162,7 +171,7 @@ impl<'a, T> IpmWork<'a, T> {
     }
 }
 
-/// Largest `alpha` in `(0, 1]` with `v + alpha dv >= (1 - tau) v` for a positive `v`.
+/// Largest `alpha <= alpha_in` with `v + alpha dv >= 0` for a positive `v`.
 #[inline(always)]
 fn max_step<T: Real>(alpha: T, v: T, dv: T) -> T {
     if dv < T::ZERO {
@@ -174,8 +183,37 @@ fn max_step<T: Real>(alpha: T, v: T, dv: T) -> T {
     alpha
 }
 
+/// Per-variable quantities of one Newton step on the bound `z >= lb` (or, mirrored, `z <= ub`):
+/// slack `s`, multiplier `lam`, primal residual `rp = z - lb - s`.
+#[derive(Clone, Copy)]
+struct Side<T> {
+    s: T,
+    lam: T,
+    rp: T,
+}
+
+impl<T: Real> Side<T> {
+    /// Slack and multiplier directions for the primal direction `dz` (already signed for the
+    /// side) and the complementarity target `c`: `ds = dz + rp`, `dlam = (c - lam ds) / s`.
+    #[inline(always)]
+    fn dirs(self, dz: T, c: T) -> (T, T) {
+        let ds = dz + self.rp;
+        (ds, (c - self.lam * ds) / self.s)
+    }
+    /// Contribution `(c - lam rp) / s` to the right-hand side of the reduced Newton system.
+    #[inline(always)]
+    fn rhs(self, c: T) -> T {
+        (c - self.lam * self.rp) / self.s
+    }
+}
+
 /// Solves a box QP. With `warm`, `work.z` is the starting point (moved strictly inside the box
 /// if needed); otherwise the start is the centre of the box (or 0 for free variables).
+///
+/// Stopping test: `|H z + g - lam + nu|_inf <= tol (1 + |g|_inf)`, every complementarity product
+/// `<= tol` and the slacks consistent with `z` to `tol`; the reported `kkt` is the largest of those
+/// three (the first one divided by `1 + |g|_inf`). On exit `z` is clipped into the box (a change of
+/// the order of the rounding error).
 pub fn solve_box_qp<T: Real>(
     qp: &BoxQp<'_, T>,
     w: &mut IpmWork<'_, T>,
@@ -186,12 +224,13 @@ pub fn solve_box_qp<T: Real>(
     if qp.h.len() < packed_len(n) || qp.g.len() < n || qp.lb.len() < n || qp.ub.len() < n {
         return Err(QpError::Dimension);
     }
-    if w.z.len() < n || w.l.len() < packed_len(n) || w.lam.len() < n || w.diag.len() < n {
+    if w.z.len() < n || w.l.len() < packed_len(n) || w.t.len() < n || w.diag.len() < n {
         return Err(QpError::Dimension);
     }
     settings.validate()?;
     let (lb, ub, g) = (&qp.lb[..n], &qp.ub[..n], &qp.g[..n]);
     let mut n_bounds = 0usize;
+    let mut g_max = T::ZERO;
     for i in 0..n {
         if lb[i].is_nan() || ub[i].is_nan() || !g[i].is_finite() {
             return Err(QpError::NonFiniteData);
@@ -200,12 +239,14 @@ pub fn solve_box_qp<T: Real>(
             return Err(QpError::EmptyBox);
         }
         n_bounds += lb[i].is_finite() as usize + ub[i].is_finite() as usize;
+        g_max = g_max.max(g[i].abs());
     }
     if qp.h[..packed_len(n)].iter().any(|v| !v.is_finite()) {
         return Err(QpError::NonFiniteData);
     }
+    let g_scale = T::ONE + g_max;
 
-    // Starting point strictly inside the box.
+    // Starting point strictly inside the box, slacks consistent with it.
     for i in 0..n {
         let (lo, hi) = (lb[i], ub[i]);
         let z0 = if warm { w.z[i] } else { T::ZERO };
@@ -222,6 +263,8 @@ pub fn solve_box_qp<T: Real>(
             (false, true) => z0.min(hi - T::of(0.05) * (T::ONE + hi.abs())),
             (false, false) => z0,
         };
+        w.s[i] = if lo.is_finite() { w.z[i] - lo } else { T::ONE };
+        w.t[i] = if hi.is_finite() { hi - w.z[i] } else { T::ONE };
     }
     // Multipliers: balance the initial gradient, floored so every product starts positive.
     symv_packed(n, qp.h, w.z, w.rd);
@@ -244,41 +287,53 @@ pub fn solve_box_qp<T: Real>(
         };
     }
 
+    let lower = |w: &IpmWork<'_, T>, i: usize| Side {
+        s: w.s[i],
+        lam: w.lam[i],
+        rp: w.z[i] - lb[i] - w.s[i],
+    };
+    let upper = |w: &IpmWork<'_, T>, i: usize| Side {
+        s: w.t[i],
+        lam: w.nu[i],
+        rp: ub[i] - w.z[i] - w.t[i],
+    };
     let mut iterations = 0;
     loop {
         // Residuals at the current iterate.
         symv_packed(n, qp.h, w.z, w.rd);
-        let mut rd_max = T::ZERO;
-        let mut comp_sum = T::ZERO;
-        let mut comp_max = T::ZERO;
+        let (mut rd_max, mut comp_sum, mut comp_max, mut rp_max) =
+            (T::ZERO, T::ZERO, T::ZERO, T::ZERO);
         for i in 0..n {
             w.rd[i] += g[i] - w.lam[i] + w.nu[i];
             rd_max = rd_max.max(w.rd[i].abs());
             if lb[i].is_finite() {
-                let c = w.lam[i] * (w.z[i] - lb[i]);
-                comp_sum += c;
-                comp_max = comp_max.max(c);
+                let sd = lower(w, i);
+                comp_sum += sd.lam * sd.s;
+                comp_max = comp_max.max(sd.lam * sd.s);
+                rp_max = rp_max.max(sd.rp.abs());
             }
             if ub[i].is_finite() {
-                let c = w.nu[i] * (ub[i] - w.z[i]);
-                comp_sum += c;
-                comp_max = comp_max.max(c);
+                let sd = upper(w, i);
+                comp_sum += sd.lam * sd.s;
+                comp_max = comp_max.max(sd.lam * sd.s);
+                rp_max = rp_max.max(sd.rp.abs());
             }
         }
-        let kkt = rd_max.max(comp_max);
+        let kkt = (rd_max / g_scale).max(comp_max).max(rp_max);
         if !kkt.is_finite() {
             return Err(QpError::NonFiniteData);
         }
-        if kkt <= settings.tol {
+        if kkt <= settings.tol || iterations >= settings.max_iter {
+            for i in 0..n {
+                w.z[i] = w.z[i].max(lb[i]).min(ub[i]);
+            }
+            let status = if kkt <= settings.tol {
+                QpStatus::Solved
+            } else {
+                QpStatus::MaxIterations
+            };
             return Ok(QpInfo {
-                status: QpStatus::Solved,
-                iterations,
-                kkt,
-            });
-        }
-        if iterations >= settings.max_iter {
-            return Ok(QpInfo {
-                status: QpStatus::MaxIterations,
+                status,
                 iterations,
                 kkt,
             });
@@ -294,10 +349,10 @@ pub fn solve_box_qp<T: Real>(
         for i in 0..n {
             let mut d = T::ZERO;
             if lb[i].is_finite() {
-                d += w.lam[i] / (w.z[i] - lb[i]);
+                d += w.lam[i] / w.s[i];
             }
             if ub[i].is_finite() {
-                d += w.nu[i] / (ub[i] - w.z[i]);
+                d += w.nu[i] / w.t[i];
             }
             w.diag[i] = d;
         }
@@ -305,38 +360,46 @@ pub fn solve_box_qp<T: Real>(
             return Err(QpError::Factorisation);
         }
 
-        // Predictor (affine scaling): complementarity targets -lam s and -nu t.
+        // Predictor (affine scaling): complementarity targets -lam s.
         for i in 0..n {
-            // rhs = -rd + cl/s - cu/t with cl = -lam s, cu = -nu t: -rd - lam + nu.
-            w.dz_aff[i] = -w.rd[i] - w.lam[i] + w.nu[i];
+            let mut rhs = -w.rd[i];
+            if lb[i].is_finite() {
+                let sd = lower(w, i);
+                rhs += sd.rhs(-sd.lam * sd.s);
+            }
+            if ub[i].is_finite() {
+                let sd = upper(w, i);
+                rhs -= sd.rhs(-sd.lam * sd.s);
+            }
+            w.dz_aff[i] = rhs;
         }
         cholesky_solve_packed(n, w.l, w.dz_aff);
         let mut alpha = T::ONE;
         for i in 0..n {
             let dz = w.dz_aff[i];
             if lb[i].is_finite() {
-                let s = w.z[i] - lb[i];
-                let dlam = -w.lam[i] - w.lam[i] * dz / s;
-                alpha = max_step(max_step(alpha, s, dz), w.lam[i], dlam);
+                let sd = lower(w, i);
+                let (ds, dl) = sd.dirs(dz, -sd.lam * sd.s);
+                alpha = max_step(max_step(alpha, sd.s, ds), sd.lam, dl);
             }
             if ub[i].is_finite() {
-                let t = ub[i] - w.z[i];
-                let dnu = -w.nu[i] + w.nu[i] * dz / t;
-                alpha = max_step(max_step(alpha, t, -dz), w.nu[i], dnu);
+                let sd = upper(w, i);
+                let (ds, dl) = sd.dirs(-dz, -sd.lam * sd.s);
+                alpha = max_step(max_step(alpha, sd.s, ds), sd.lam, dl);
             }
         }
         let mut mu_aff = T::ZERO;
         for i in 0..n {
             let dz = w.dz_aff[i];
             if lb[i].is_finite() {
-                let s = w.z[i] - lb[i];
-                let dlam = -w.lam[i] - w.lam[i] * dz / s;
-                mu_aff += (w.lam[i] + alpha * dlam) * (s + alpha * dz);
+                let sd = lower(w, i);
+                let (ds, dl) = sd.dirs(dz, -sd.lam * sd.s);
+                mu_aff += (sd.s + alpha * ds) * (sd.lam + alpha * dl);
             }
             if ub[i].is_finite() {
-                let t = ub[i] - w.z[i];
-                let dnu = -w.nu[i] + w.nu[i] * dz / t;
-                mu_aff += (w.nu[i] + alpha * dnu) * (t - alpha * dz);
+                let sd = upper(w, i);
+                let (ds, dl) = sd.dirs(-dz, -sd.lam * sd.s);
+                mu_aff += (sd.s + alpha * ds) * (sd.lam + alpha * dl);
             }
         }
         let sigma = if n_bounds > 0 && mu > T::ZERO {
@@ -345,69 +408,59 @@ pub fn solve_box_qp<T: Real>(
             T::ZERO
         };
         let smu = sigma * mu;
+        // Corrector target of one side: sigma mu - lam s - ds_aff dlam_aff.
+        let target = |sd: Side<T>, dz_aff: T| {
+            let (ds, dl) = sd.dirs(dz_aff, -sd.lam * sd.s);
+            smu - sd.lam * sd.s - ds * dl
+        };
 
-        // Corrector: targets sigma mu - lam s - ds_aff dlam_aff (and the same for the upper side).
+        // Corrector.
         for i in 0..n {
             let dza = w.dz_aff[i];
             let mut rhs = -w.rd[i];
             if lb[i].is_finite() {
-                let s = w.z[i] - lb[i];
-                let dlam_a = -w.lam[i] - w.lam[i] * dza / s;
-                let cl = smu - w.lam[i] * s - dza * dlam_a;
-                rhs += cl / s;
+                let sd = lower(w, i);
+                rhs += sd.rhs(target(sd, dza));
             }
             if ub[i].is_finite() {
-                let t = ub[i] - w.z[i];
-                let dnu_a = -w.nu[i] + w.nu[i] * dza / t;
-                let cu = smu - w.nu[i] * t + dza * dnu_a;
-                rhs -= cu / t;
+                let sd = upper(w, i);
+                rhs -= sd.rhs(target(sd, -dza));
             }
             w.dz[i] = rhs;
         }
         cholesky_solve_packed(n, w.l, w.dz);
 
-        // Multiplier directions and one common step length with fraction-to-boundary.
+        // One common step length with fraction-to-boundary, then the update.
         let mut alpha = T::INFINITY;
         for i in 0..n {
             let (dza, dz) = (w.dz_aff[i], w.dz[i]);
             if lb[i].is_finite() {
-                let s = w.z[i] - lb[i];
-                let dlam_a = -w.lam[i] - w.lam[i] * dza / s;
-                let cl = smu - w.lam[i] * s - dza * dlam_a;
-                let dlam = (cl - w.lam[i] * dz) / s;
-                w.diag[i] = dlam;
-                alpha = max_step(max_step(alpha, s, dz), w.lam[i], dlam);
-            } else {
-                w.diag[i] = T::ZERO;
+                let sd = lower(w, i);
+                let (ds, dl) = sd.dirs(dz, target(sd, dza));
+                alpha = max_step(max_step(alpha, sd.s, ds), sd.lam, dl);
             }
             if ub[i].is_finite() {
-                let t = ub[i] - w.z[i];
-                let dnu_a = -w.nu[i] + w.nu[i] * dza / t;
-                let cu = smu - w.nu[i] * t + dza * dnu_a;
-                let dnu = (cu + w.nu[i] * dz) / t;
-                // dz_aff is no longer needed: it now holds dnu.
-                w.dz_aff[i] = dnu;
-                alpha = max_step(max_step(alpha, t, -dz), w.nu[i], dnu);
-            } else {
-                w.dz_aff[i] = T::ZERO;
+                let sd = upper(w, i);
+                let (ds, dl) = sd.dirs(-dz, target(sd, -dza));
+                alpha = max_step(max_step(alpha, sd.s, ds), sd.lam, dl);
             }
         }
         let step = (settings.tau * alpha).min(T::ONE);
         for i in 0..n {
-            w.z[i] += step * w.dz[i];
-            w.lam[i] += step * w.diag[i];
-            w.nu[i] += step * w.dz_aff[i];
+            let (dza, dz) = (w.dz_aff[i], w.dz[i]);
+            if lb[i].is_finite() {
+                let sd = lower(w, i);
+                let (ds, dl) = sd.dirs(dz, target(sd, dza));
+                w.s[i] += step * ds;
+                w.lam[i] += step * dl;
+            }
+            if ub[i].is_finite() {
+                let sd = upper(w, i);
+                let (ds, dl) = sd.dirs(-dz, target(sd, -dza));
+                w.t[i] += step * ds;
+                w.nu[i] += step * dl;
+            }
+            w.z[i] += step * dz;
         }
-    }
-}
-
-trait IsNan {
-    fn is_nan(self) -> bool;
-}
-
-impl<T: Real> IsNan for T {
-    #[inline(always)]
-    fn is_nan(self) -> bool {
-        self != self
     }
 }

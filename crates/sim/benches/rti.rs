@@ -12,7 +12,10 @@ use nanompc_sim::{Controller, State};
 use nanompc_traj::Helix;
 use std::hint::black_box;
 
-fn linearisation(n: usize) -> (Vec<[[f64; NX]; NX]>, Vec<[[f64; NU]; NX]>) {
+type AMat = [[f64; NX]; NX];
+type BMat = [[f64; NU]; NX];
+
+fn linearisation(n: usize) -> (Vec<AMat>, Vec<BMat>) {
     let p = RateParams::<f64>::of(&Vehicle::REFERENCE);
     let rk = Erk::<f64, 4>::rk4(3);
     let x = [0.9, 0.1, 1.0, 0.99, 0.05, -0.08, 0.03, 0.2, 0.5, 0.1];

@@ -17,8 +17,14 @@ pub mod nmpc;
 pub mod plant;
 pub mod runner;
 pub mod scenario;
+pub mod summary;
 
 pub use controller::{Command, Controller, StepStats};
 pub use plant::{Plant, RatePlant, State};
 pub use runner::{RunConfig, RunResult, run};
 pub use scenario::Scenario;
+
+/// The README's Rust example, compiled and run as a doctest.
+#[doc = include_str!("../../../README.md")]
+#[cfg(doctest)]
+pub struct ReadmeDoctests;

@@ -1,0 +1,135 @@
+//! The run summary: metrics plus the configuration that produced them, as printed by the CLI and
+//! written to `summary.json`.
+
+use crate::metrics::Metrics;
+use crate::nmpc::NmpcConfig;
+use crate::runner::RunResult;
+use serde::Serialize;
+
+/// The configuration part of a summary.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ConfigSummary {
+    /// Shooting intervals.
+    #[serde(rename = "N")]
+    pub n: usize,
+    /// Horizon in s.
+    pub tf: f64,
+    /// Shooting interval and control period in s.
+    pub dt: f64,
+    /// Runge-Kutta stages.
+    pub integrator_stages: usize,
+    /// Runge-Kutta steps per interval.
+    pub integrator_steps: usize,
+    /// `keep` or `shift`.
+    pub warm_start: &'static str,
+    /// Vehicle parameter set.
+    pub vehicle: &'static str,
+    /// QP tolerance.
+    pub qp_tol: f64,
+    /// Plant description.
+    pub plant: String,
+}
+
+impl ConfigSummary {
+    /// The summary of an NMPC configuration run on `plant`.
+    pub fn of(c: &NmpcConfig, plant: &str) -> Self {
+        Self {
+            n: c.horizon,
+            tf: c.tf_s,
+            dt: c.dt(),
+            integrator_stages: c.rk_stages,
+            integrator_steps: c.rk_steps,
+            warm_start: c.warm_start.name(),
+            vehicle: c.vehicle.name,
+            qp_tol: c.qp_tol,
+            plant: plant.to_string(),
+        }
+    }
+}
+
+/// Everything `nanompc sim` reports about a run.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Summary {
+    /// Scenario name.
+    pub scenario: String,
+    /// Controller name.
+    pub controller: &'static str,
+    /// Metrics (flattened into the top level).
+    #[serde(flatten)]
+    pub metrics: Metrics,
+    /// Solver time of the very first step in microseconds.
+    pub first_step_us: f64,
+    /// The configuration that ran.
+    pub config: ConfigSummary,
+}
+
+impl Summary {
+    /// The summary of `run` made with `config` on `plant`.
+    pub fn of(run: &RunResult, config: &NmpcConfig, plant: &str) -> Self {
+        Self {
+            scenario: run.scenario.clone(),
+            controller: run.controller,
+            metrics: Metrics::of(run),
+            first_step_us: run
+                .rows
+                .first()
+                .map(|r| r.stats.solve_us)
+                .unwrap_or(f64::NAN),
+            config: ConfigSummary::of(config, plant),
+        }
+    }
+
+    /// A human-readable block of text.
+    pub fn to_text(&self) -> String {
+        let m = &self.metrics;
+        let c = &self.config;
+        let mut s = String::new();
+        use std::fmt::Write;
+        let _ = writeln!(
+            s,
+            "{} / {}: N = {}, tf = {} s, dt = {} s, ERK {} stages x {} steps, warm start {}, vehicle {}",
+            self.scenario,
+            self.controller,
+            c.n,
+            c.tf,
+            c.dt,
+            c.integrator_stages,
+            c.integrator_steps,
+            c.warm_start,
+            c.vehicle
+        );
+        let _ = writeln!(s, "  plant                  {}", c.plant);
+        let _ = writeln!(s, "  control steps          {}", m.steps);
+        let _ = writeln!(
+            s,
+            "  position RMSE          {:.5} m  (t >= 5 s: {:.6} m)",
+            m.rmse_pos_m, m.rmse_pos_settled_m
+        );
+        let _ = writeln!(
+            s,
+            "  max / final error      {:.5} m / {:.6} m",
+            m.max_pos_err_m, m.final_pos_err_m
+        );
+        let _ = writeln!(
+            s,
+            "  solver time per step   median {:.1} us, mean {:.1}, p99 {:.1}, max {:.1} (first {:.1})",
+            m.solve_us.median, m.solve_us.mean, m.solve_us.p99, m.solve_us.max, self.first_step_us
+        );
+        let _ = writeln!(
+            s,
+            "    prepare / feedback   {:.1} / {:.1} us (medians)",
+            m.prepare_us_median, m.feedback_us_median
+        );
+        let _ = writeln!(
+            s,
+            "  QP iterations          mean {:.2}, max {}",
+            m.qp_iters_mean, m.qp_iters_max
+        );
+        let _ = write!(
+            s,
+            "  failures               {} (QP not converged: {})",
+            m.failures, m.qp_not_converged
+        );
+        s
+    }
+}
