@@ -118,7 +118,6 @@ struct Views<'a, T, const NX: usize, const NU: usize> {
     x: &'a mut [[T; NX]],
     xref: &'a mut [[T; NX]],
     dx: &'a mut [[T; NX]],
-    lam: &'a mut [[T; NX]],
     u: &'a mut [[T; NU]],
     uref: &'a mut [[T; NU]],
     a: &'a mut [[[T; NX]; NX]],
@@ -148,7 +147,6 @@ fn views<T, const NX: usize, const NU: usize>(n: usize, buf: &mut [T]) -> Views<
     let x = take_rows::<T, NX>(&mut r, n + 1);
     let xref = take_rows::<T, NX>(&mut r, n + 1);
     let dx = take_rows::<T, NX>(&mut r, n + 1);
-    let lam = take_rows::<T, NX>(&mut r, n + 1);
     let u = take_rows::<T, NU>(&mut r, n);
     let uref = take_rows::<T, NU>(&mut r, n);
     let a = take(&mut r, n * NX * NX)
@@ -171,7 +169,6 @@ fn views<T, const NX: usize, const NU: usize>(n: usize, buf: &mut [T]) -> Views<
         x,
         xref,
         dx,
-        lam,
         u,
         uref,
         a,
@@ -353,7 +350,7 @@ where
     /// Input `k < N` of the current iterate.
     pub fn input(&self, k: usize) -> Option<[T; NU]> {
         let n = self.ocp.n;
-        let off = 4 * (n + 1) * NX + k * NU;
+        let off = 3 * (n + 1) * NX + k * NU;
         (k < n).then(|| {
             let s = &self.buf.as_ref()[off..off + NU];
             core::array::from_fn(|i| s[i])
@@ -537,8 +534,10 @@ where
         for i in 0..NX {
             e[i] = v.x[n][i] - v.xref[n][i] + v.dx[n][i];
         }
+        // Adjoint of the stage after the current one (only one is ever needed).
+        let mut lam_next = [T::ZERO; NX];
         for i in 0..NX {
-            v.lam[n][i] = dotn(&self.ocp.cost.q_n[i], &e);
+            lam_next[i] = dotn(&self.ocp.cost.q_n[i], &e);
         }
         let mut finite = true;
         for k in (0..n).rev() {
@@ -550,7 +549,6 @@ where
             for j in 0..NU {
                 eu[j] = v.u[k][j] - v.uref[k][j];
             }
-            let lam_next = v.lam[k + 1];
             for j in 0..NU {
                 let mut gj = dotn(&self.s_dt[j], &ex) + dotn(&self.r_dt[j], &eu);
                 for i in 0..NX {
@@ -575,7 +573,7 @@ where
                     lk[i] += v.a[k][r][i] * lr;
                 }
             }
-            v.lam[k] = lk;
+            lam_next = lk;
         }
         if !finite {
             let refs_ok = v
