@@ -246,25 +246,39 @@ pub fn solve_box_qp<T: Real>(
     }
     let g_scale = T::ONE + g_max;
 
-    // Starting point strictly inside the box, slacks consistent with it.
+    // Starting point: z strictly inside the box where it has two finite sides; slacks at least
+    // a floor, so the start may be infeasible for one-sided bounds (the slack residuals are then
+    // driven to zero by the Newton steps). A slack floor of the order of the distance the iterate
+    // may have to travel keeps the first steps from being cut short by a bound that is nearby but
+    // inactive.
     for i in 0..n {
         let (lo, hi) = (lb[i], ub[i]);
         let z0 = if warm { w.z[i] } else { T::ZERO };
-        w.z[i] = match (lo.is_finite(), hi.is_finite()) {
+        let (zi, floor) = match (lo.is_finite(), hi.is_finite()) {
             (true, true) => {
                 let margin = T::of(0.05) * (hi - lo);
-                if warm {
+                let zi = if warm {
                     z0.max(lo + margin).min(hi - margin)
                 } else {
                     T::of(0.5) * (lo + hi)
-                }
+                };
+                (zi, margin)
             }
-            (true, false) => z0.max(lo + T::of(0.05) * (T::ONE + lo.abs())),
-            (false, true) => z0.min(hi - T::of(0.05) * (T::ONE + hi.abs())),
-            (false, false) => z0,
+            (true, false) => (z0, T::ONE + lo.abs()),
+            (false, true) => (z0, T::ONE + hi.abs()),
+            (false, false) => (z0, T::ONE),
         };
-        w.s[i] = if lo.is_finite() { w.z[i] - lo } else { T::ONE };
-        w.t[i] = if hi.is_finite() { hi - w.z[i] } else { T::ONE };
+        w.z[i] = zi;
+        w.s[i] = if lo.is_finite() {
+            (zi - lo).max(floor)
+        } else {
+            T::ONE
+        };
+        w.t[i] = if hi.is_finite() {
+            (hi - zi).max(floor)
+        } else {
+            T::ONE
+        };
     }
     // Multipliers: balance the initial gradient, floored so every product starts positive.
     symv_packed(n, qp.h, w.z, w.rd);
@@ -408,41 +422,52 @@ pub fn solve_box_qp<T: Real>(
             T::ZERO
         };
         let smu = sigma * mu;
-        // Corrector target of one side: sigma mu - lam s - ds_aff dlam_aff.
-        let target = |sd: Side<T>, dz_aff: T| {
+        let alpha_aff = alpha;
+        // Corrector target of one side: sigma mu - lam s - so ds_aff dlam_aff, with the
+        // second-order term weighted by `so` (1: Mehrotra's corrector, 0: plain centring).
+        let target = |sd: Side<T>, dz_aff: T, so: T| {
             let (ds, dl) = sd.dirs(dz_aff, -sd.lam * sd.s);
-            smu - sd.lam * sd.s - ds * dl
+            smu - sd.lam * sd.s - so * ds * dl
         };
-
-        // Corrector.
-        for i in 0..n {
-            let dza = w.dz_aff[i];
-            let mut rhs = -w.rd[i];
-            if lb[i].is_finite() {
-                let sd = lower(w, i);
-                rhs += sd.rhs(target(sd, dza));
-            }
-            if ub[i].is_finite() {
-                let sd = upper(w, i);
-                rhs -= sd.rhs(target(sd, -dza));
-            }
-            w.dz[i] = rhs;
-        }
-        cholesky_solve_packed(n, w.l, w.dz);
-
-        // One common step length with fraction-to-boundary, then the update.
+        let mut so = T::ONE;
         let mut alpha = T::INFINITY;
-        for i in 0..n {
-            let (dza, dz) = (w.dz_aff[i], w.dz[i]);
-            if lb[i].is_finite() {
-                let sd = lower(w, i);
-                let (ds, dl) = sd.dirs(dz, target(sd, dza));
-                alpha = max_step(max_step(alpha, sd.s, ds), sd.lam, dl);
+        for attempt in 0..2 {
+            for i in 0..n {
+                let dza = w.dz_aff[i];
+                let mut rhs = -w.rd[i];
+                if lb[i].is_finite() {
+                    let sd = lower(w, i);
+                    rhs += sd.rhs(target(sd, dza, so));
+                }
+                if ub[i].is_finite() {
+                    let sd = upper(w, i);
+                    rhs -= sd.rhs(target(sd, -dza, so));
+                }
+                w.dz[i] = rhs;
             }
-            if ub[i].is_finite() {
-                let sd = upper(w, i);
-                let (ds, dl) = sd.dirs(-dz, target(sd, -dza));
-                alpha = max_step(max_step(alpha, sd.s, ds), sd.lam, dl);
+            cholesky_solve_packed(n, w.l, w.dz);
+            // One common step length with fraction-to-boundary.
+            alpha = T::INFINITY;
+            for i in 0..n {
+                let (dza, dz) = (w.dz_aff[i], w.dz[i]);
+                if lb[i].is_finite() {
+                    let sd = lower(w, i);
+                    let (ds, dl) = sd.dirs(dz, target(sd, dza, so));
+                    alpha = max_step(max_step(alpha, sd.s, ds), sd.lam, dl);
+                }
+                if ub[i].is_finite() {
+                    let sd = upper(w, i);
+                    let (ds, dl) = sd.dirs(-dz, target(sd, -dza, so));
+                    alpha = max_step(max_step(alpha, sd.s, ds), sd.lam, dl);
+                }
+            }
+            // Safeguard: a corrector that cuts the step well below the affine one is dropped for
+            // the plain centred direction (the second-order term can mislead far from the
+            // central path, and Mehrotra's method can then cycle).
+            if attempt == 0 && alpha < T::of(0.5) * alpha_aff {
+                so = T::ZERO;
+            } else {
+                break;
             }
         }
         let step = (settings.tau * alpha).min(T::ONE);
@@ -450,13 +475,13 @@ pub fn solve_box_qp<T: Real>(
             let (dza, dz) = (w.dz_aff[i], w.dz[i]);
             if lb[i].is_finite() {
                 let sd = lower(w, i);
-                let (ds, dl) = sd.dirs(dz, target(sd, dza));
+                let (ds, dl) = sd.dirs(dz, target(sd, dza, so));
                 w.s[i] += step * ds;
                 w.lam[i] += step * dl;
             }
             if ub[i].is_finite() {
                 let sd = upper(w, i);
-                let (ds, dl) = sd.dirs(-dz, target(sd, -dza));
+                let (ds, dl) = sd.dirs(-dz, target(sd, -dza, so));
                 w.t[i] += step * ds;
                 w.nu[i] += step * dl;
             }

@@ -14,6 +14,8 @@
 pub mod attitude;
 pub mod params;
 pub mod rate_model;
+pub mod rate_sens;
 
 pub use params::Vehicle;
 pub use rate_model::{NU, NX, RateModel, RateParams};
+pub use rate_sens::RateErk;

@@ -47,6 +47,21 @@ fn bench(c: &mut Criterion) {
             )
         })
     });
+    let fast = nanompc_quad::RateErk::<f64>::with_stages(4, 3).unwrap();
+    c.bench_function("integrate_sens_interval_structured_f64", |bn| {
+        let (mut a, mut b) = ([[0.0; NX]; NX], [[0.0; NU]; NX]);
+        bn.iter(|| {
+            fast.simulate_sens(
+                &RateModel,
+                &p,
+                black_box(&x),
+                black_box(&u),
+                0.1,
+                &mut a,
+                &mut b,
+            )
+        })
+    });
     let pf = RateParams::<f32>::of(&Vehicle::REFERENCE);
     let rkf = Erk::<f32, 4>::rk4(3);
     let xf = x.map(|v| v as f32);

@@ -1,0 +1,297 @@
+//! A structure-exploiting explicit Runge-Kutta integrator for the [`RateModel`].
+//!
+//! The generic [`nanompc_ocp::Erk`] obtains `A = dF/dx` and `B = dF/du` by propagating dual
+//! numbers with all 14 directions through every stage. For the rate model most of those
+//! derivatives are known in advance:
+//!
+//! - nothing depends on the initial position: `dp/dp0 = I`, `dq/dp0 = dv/dp0 = 0`;
+//! - the velocity enters only `p' = v`: `dv/dv0 = I`, `dp/dv0 = tau I` (tau the elapsed time),
+//!   `dq/dv0 = 0`;
+//! - the attitude does not depend on the thrust: `dq/dT = 0`.
+//!
+//! What remains are the derivatives of all ten states with respect to eight directions
+//! `c = [q0 (4), T, w (3)]`, a `10 x 8` matrix `S`, and the stage derivatives follow from the
+//! model's sparse Jacobian by hand:
+//! ```text
+//!   dp'/dc = S_v
+//!   dq'/dc = 0.5 Omega(w) S_q + 0.5 Xi(q) E_w
+//!   dv'/dc = (T / m) G(q) S_q + (R(q) e_z / m) E_T
+//! ```
+//! with `G = d(R(q) e_z)/dq`. The arithmetic is the same explicit Runge-Kutta scheme as the
+//! generic integrator, so the results agree with it to rounding (tested), at about a third of the
+//! work.
+
+use crate::rate_model::{NU, NX, RateModel, RateParams};
+use nanompc_ocp::{AnyErk, Integrator, Model, Real};
+
+/// Number of tracked sensitivity directions: `[q0 (4), T, w (3)]`.
+const NC: usize = 8;
+
+/// Explicit Runge-Kutta (1 to 4 stages) for the rate model with structure-exploiting
+/// sensitivities.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RateErk<T> {
+    a: [[T; 4]; 4],
+    b: [T; 4],
+    stages: usize,
+    steps: usize,
+}
+
+impl<T: Real> RateErk<T> {
+    /// The method with `stages` stages (1 Euler, 2 midpoint, 3 Kutta, 4 classic RK4) and `steps`
+    /// steps per interval; `None` outside 1..=4 stages or for zero steps.
+    pub fn with_stages(stages: usize, steps: usize) -> Option<Self> {
+        let any = AnyErk::<T>::with_stages(stages, steps)?;
+        let mut s = Self {
+            a: [[T::ZERO; 4]; 4],
+            b: [T::ZERO; 4],
+            stages,
+            steps,
+        };
+        macro_rules! copy {
+            ($e:expr) => {{
+                for i in 0..stages {
+                    s.b[i] = $e.tableau.b[i];
+                    for j in 0..stages {
+                        s.a[i][j] = $e.tableau.a[i][j];
+                    }
+                }
+            }};
+        }
+        match any {
+            AnyErk::Euler(e) => copy!(e),
+            AnyErk::Midpoint(e) => copy!(e),
+            AnyErk::Rk3(e) => copy!(e),
+            AnyErk::Rk4(e) => copy!(e),
+            _ => return None,
+        }
+        Some(s)
+    }
+
+    /// Number of stages.
+    pub fn stages(&self) -> usize {
+        self.stages
+    }
+
+    /// Steps per interval.
+    pub fn steps(&self) -> usize {
+        self.steps
+    }
+}
+
+/// State derivative `f` and its derivative `fs` along the eight tracked directions, for a state
+/// `x` with sensitivities `s` (rows: states, columns: `[q0, T, w]`).
+#[inline(always)]
+fn eval<T: Real>(
+    x: &[T; NX],
+    s: &[[T; NC]; NX],
+    u: &[T; NU],
+    p: &RateParams<T>,
+    f: &mut [T; NX],
+    fs: &mut [[T; NC]; NX],
+) {
+    RateModel.dynamics(x, u, p, f);
+    let half = T::of(0.5);
+    let two = T::of(2.0);
+    let (qw, qx, qy, qz) = (x[3], x[4], x[5], x[6]);
+    let (wx, wy, wz) = (u[1], u[2], u[3]);
+    let inv_m = T::ONE / p.mass_kg;
+    let t_m = u[0] * inv_m;
+    // p' = v.
+    fs[0] = s[7];
+    fs[1] = s[8];
+    fs[2] = s[9];
+    // q' = 0.5 Omega(w) q: rows of 0.5 Omega times S_q.
+    let (hx, hy, hz) = (wx * half, wy * half, wz * half);
+    let (s3, s4, s5, s6) = (&s[3], &s[4], &s[5], &s[6]);
+    for c in 0..NC {
+        fs[3][c] = -(hx * s4[c]) - hy * s5[c] - hz * s6[c];
+        fs[4][c] = hx * s3[c] + hz * s5[c] - hy * s6[c];
+        fs[5][c] = hy * s3[c] - hz * s4[c] + hx * s6[c];
+        fs[6][c] = hz * s3[c] + hy * s4[c] - hx * s5[c];
+    }
+    // + 0.5 Xi(q) on the rate directions (columns 5, 6, 7 = wx, wy, wz).
+    let (gw, gx, gy, gz) = (qw * half, qx * half, qy * half, qz * half);
+    fs[3][5] -= gx;
+    fs[3][6] -= gy;
+    fs[3][7] -= gz;
+    fs[4][5] += gw;
+    fs[4][6] -= gz;
+    fs[4][7] += gy;
+    fs[5][5] += gz;
+    fs[5][6] += gw;
+    fs[5][7] -= gx;
+    fs[6][5] -= gy;
+    fs[6][6] += gx;
+    fs[6][7] += gw;
+    // v' = (T/m) R(q) e_z - g e_z: (T/m) G(q) S_q, G = 2 [[qy, qz, qw, qx], [-qx, -qw, qz, qy],
+    // [0, -2 qx, -2 qy, 0]].
+    let k = t_m * two;
+    let (a0, a1, a2, a3) = (qy * k, qz * k, qw * k, qx * k);
+    let (b0, b1, b2, b3) = (-(qx * k), -(qw * k), qz * k, qy * k);
+    let (c1, c2) = (-(qx * k) * two, -(qy * k) * two);
+    for c in 0..NC {
+        fs[7][c] = a0 * s3[c] + a1 * s4[c] + a2 * s5[c] + a3 * s6[c];
+        fs[8][c] = b0 * s3[c] + b1 * s4[c] + b2 * s5[c] + b3 * s6[c];
+        fs[9][c] = c1 * s4[c] + c2 * s5[c];
+    }
+    // + R(q) e_z / m on the thrust direction (column 4).
+    fs[7][4] += (qw * qy + qx * qz) * two * inv_m;
+    fs[8][4] += (qy * qz - qw * qx) * two * inv_m;
+    fs[9][4] += (T::ONE - (qx * qx + qy * qy) * two) * inv_m;
+}
+
+impl<T: Real> Integrator<T, RateModel, NX, NU> for RateErk<T> {
+    fn simulate(
+        &self,
+        m: &RateModel,
+        p: &RateParams<T>,
+        x: &[T; NX],
+        u: &[T; NU],
+        h: T,
+    ) -> [T; NX] {
+        let hs = h / T::of(self.steps.max(1) as f64);
+        let mut xs = *x;
+        for _ in 0..self.steps.max(1) {
+            let mut k = [[T::ZERO; NX]; 4];
+            for i in 0..self.stages {
+                let mut xi = xs;
+                for j in 0..i {
+                    let ha = hs * self.a[i][j];
+                    if ha != T::ZERO {
+                        for r in 0..NX {
+                            xi[r] += ha * k[j][r];
+                        }
+                    }
+                }
+                m.dynamics(&xi, u, p, &mut k[i]);
+            }
+            for i in 0..self.stages {
+                let hb = hs * self.b[i];
+                for r in 0..NX {
+                    xs[r] += hb * k[i][r];
+                }
+            }
+        }
+        xs
+    }
+
+    fn simulate_sens(
+        &self,
+        _m: &RateModel,
+        p: &RateParams<T>,
+        x: &[T; NX],
+        u: &[T; NU],
+        h: T,
+        a: &mut [[T; NX]; NX],
+        b: &mut [[T; NU]; NX],
+    ) -> [T; NX] {
+        let steps = self.steps.max(1);
+        let hs = h / T::of(steps as f64);
+        let mut xs = *x;
+        let mut ss = [[T::ZERO; NC]; NX];
+        for i in 0..4 {
+            ss[3 + i][i] = T::ONE;
+        }
+        let mut k = [[T::ZERO; NX]; 4];
+        let mut ks = [[[T::ZERO; NC]; NX]; 4];
+        for _ in 0..steps {
+            for i in 0..self.stages {
+                let mut xi = xs;
+                let mut si = ss;
+                for j in 0..i {
+                    let ha = hs * self.a[i][j];
+                    if ha != T::ZERO {
+                        for r in 0..NX {
+                            xi[r] += ha * k[j][r];
+                            for c in 0..NC {
+                                si[r][c] += ha * ks[j][r][c];
+                            }
+                        }
+                    }
+                }
+                let (kf, kfs) = (&mut k[i], &mut ks[i]);
+                eval(&xi, &si, u, p, kf, kfs);
+            }
+            for i in 0..self.stages {
+                let hb = hs * self.b[i];
+                for r in 0..NX {
+                    xs[r] += hb * k[i][r];
+                    for c in 0..NC {
+                        ss[r][c] += hb * ks[i][r][c];
+                    }
+                }
+            }
+        }
+        // Assemble A and B from S and the known blocks.
+        for r in 0..NX {
+            a[r] = [T::ZERO; NX];
+            a[r][3..7].copy_from_slice(&ss[r][0..4]);
+            b[r][0] = ss[r][4];
+            b[r][1..4].copy_from_slice(&ss[r][5..8]);
+        }
+        for i in 0..3 {
+            a[i][i] = T::ONE; // dp/dp0
+            a[i][7 + i] = h; // dp/dv0 = tau I at tau = h
+            a[7 + i][7 + i] = T::ONE; // dv/dv0
+        }
+        xs
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nanompc_ocp::Erk;
+
+    fn compare<T: Real>(stages: usize, steps: usize, tol: f64) {
+        let p = RateParams::<T>::of(&crate::Vehicle::REFERENCE);
+        let x = [0.3, -0.2, 1.1, 0.9, 0.1, -0.3, 0.2, 0.5, -0.4, 0.2].map(T::of);
+        let u = [0.31, 1.2, -0.7, 0.4].map(T::of);
+        let h = T::of(0.1);
+        let generic = AnyErk::<T>::with_stages(stages, steps).unwrap();
+        let fast = RateErk::<T>::with_stages(stages, steps).unwrap();
+        let (mut a1, mut b1) = ([[T::ZERO; NX]; NX], [[T::ZERO; NU]; NX]);
+        let (mut a2, mut b2) = ([[T::ZERO; NX]; NX], [[T::ZERO; NU]; NX]);
+        let x1 = generic.simulate_sens(&RateModel, &p, &x, &u, h, &mut a1, &mut b1);
+        let x2 = fast.simulate_sens(&RateModel, &p, &x, &u, h, &mut a2, &mut b2);
+        let x3 = fast.simulate(&RateModel, &p, &x, &u, h);
+        for i in 0..NX {
+            assert!((x1[i] - x2[i]).abs().to_f64() <= tol, "x[{i}]");
+            assert!((x3[i] - x2[i]).abs().to_f64() <= tol, "x[{i}] simulate");
+            for j in 0..NX {
+                assert!(
+                    (a1[i][j] - a2[i][j]).abs().to_f64() <= tol,
+                    "A[{i}][{j}]: {:?} vs {:?}",
+                    a1[i][j],
+                    a2[i][j]
+                );
+            }
+            for j in 0..NU {
+                assert!((b1[i][j] - b2[i][j]).abs().to_f64() <= tol, "B[{i}][{j}]");
+            }
+        }
+    }
+
+    #[test]
+    fn structured_sensitivities_equal_dual_numbers_f64() {
+        // Same scheme, different order of summation: agreement to a few ulps of O(1) entries.
+        for stages in 1..=4 {
+            for steps in [1, 3] {
+                compare::<f64>(stages, steps, 1e-14);
+            }
+        }
+    }
+
+    #[test]
+    fn structured_sensitivities_equal_dual_numbers_f32() {
+        compare::<f32>(4, 3, 2e-6);
+    }
+
+    #[test]
+    fn rejects_unknown_methods() {
+        assert!(RateErk::<f64>::with_stages(5, 1).is_none());
+        assert!(RateErk::<f64>::with_stages(4, 0).is_none());
+        let _ = Erk::<f64, 4>::rk4(1);
+    }
+}
