@@ -1,9 +1,9 @@
 //! `nanompc`: closed-loop NMPC simulation and benchmarks for nano quadrotors.
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use nanompc_ocp::WarmStart;
+use nanompc_ocp::{QpMethod, WarmStart};
 use nanompc_sim::log::write_csv;
-use nanompc_sim::nmpc::{NmpcConfig, NmpcController};
+use nanompc_sim::nmpc::{NmpcConfig, NmpcController, Sensitivities};
 use nanompc_sim::summary::Summary;
 use nanompc_sim::{RatePlant, RunConfig, RunResult, Scenario, run};
 use std::path::{Path, PathBuf};
@@ -53,6 +53,54 @@ enum WarmStartArg {
     Shift,
 }
 
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum QpArg {
+    /// Condensed below N = 8, Riccati from there on.
+    Auto,
+    /// Full condensing and a dense Cholesky factorisation.
+    Condensed,
+    /// Riccati recursion on the multiple-shooting structure (linear in N).
+    Riccati,
+}
+
+impl QpArg {
+    fn method(self) -> QpMethod {
+        match self {
+            QpArg::Auto => QpMethod::Auto,
+            QpArg::Condensed => QpMethod::Condensed,
+            QpArg::Riccati => QpMethod::Riccati,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum SensArg {
+    /// The rate model's structure-exploiting sensitivities.
+    Structured,
+    /// Generic forward-mode dual numbers (what any user model gets).
+    Dual,
+}
+
+#[derive(Args, Debug)]
+struct Engine {
+    /// QP method.
+    #[arg(long, value_enum, default_value_t = QpArg::Auto)]
+    qp: QpArg,
+    /// How the integrator's sensitivities are computed.
+    #[arg(long, value_enum, default_value_t = SensArg::Structured)]
+    sens: SensArg,
+}
+
+impl Engine {
+    fn apply(&self, c: &mut NmpcConfig) {
+        c.qp_method = self.qp.method();
+        c.sensitivities = match self.sens {
+            SensArg::Structured => Sensitivities::Structured,
+            SensArg::Dual => Sensitivities::Dual,
+        };
+    }
+}
+
 #[derive(Args, Debug)]
 struct Output {
     /// Print one JSON object instead of the text summary.
@@ -87,6 +135,8 @@ struct SimArgs {
     #[arg(long)]
     duration: Option<f64>,
     #[command(flatten)]
+    engine: Engine,
+    #[command(flatten)]
     output: Output,
 }
 
@@ -101,6 +151,8 @@ struct BenchArgs {
     /// Repetitions of the whole 20 s closed loop; times are pooled over all of them.
     #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u32).range(1..=10000))]
     reps: u32,
+    #[command(flatten)]
+    engine: Engine,
     #[command(flatten)]
     output: Output,
 }
@@ -173,6 +225,7 @@ fn cmd_sim(a: &SimArgs) -> Result<(), String> {
         WarmStartArg::Keep => WarmStart::Keep,
         WarmStartArg::Shift => WarmStart::Shift,
     };
+    a.engine.apply(&mut config);
     let scenario = a.scenario.scenario();
     let run = fly(&config, &scenario, a.duration)?;
     let summary = Summary::of(&run, &config, REFERENCE_PLANT);
@@ -209,7 +262,8 @@ struct BenchReport {
 
 fn cmd_bench(a: &BenchArgs) -> Result<(), String> {
     let n = a.horizon as usize;
-    let config = NmpcConfig::reference(n);
+    let mut config = NmpcConfig::reference(n);
+    a.engine.apply(&mut config);
     let scenario = a.scenario.scenario();
     // Every repetition is the same deterministic closed loop; only the times differ.
     let mut pooled: Option<RunResult> = None;

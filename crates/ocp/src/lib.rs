@@ -8,7 +8,9 @@
 //! - [`integrator`]: explicit Runge-Kutta by Butcher tableau, with exact sensitivities;
 //! - [`ocp`]: horizon, linear least-squares cost on `y = [x; u]`, input bounds;
 //! - [`qp`]: a dense primal-dual interior-point method for box-constrained QPs (Cholesky);
-//! - [`rti`]: condensing, the `prepare` / `feedback` phases and full SQP;
+//! - [`condensing`], [`riccati`]: the two QP paths (full condensing with a dense factorisation,
+//!   and a Riccati recursion linear in the horizon), chosen by horizon or by setting;
+//! - [`rti`]: the `prepare` / `feedback` phases and full SQP;
 //! - [`status`]: [`Status`] (how a solve ended) and [`Error`] (why it failed).
 //!
 //! Everything is generic over [`Real`] (`f32` and `f64`). The solver owns one buffer of
@@ -60,6 +62,7 @@ pub mod model;
 pub mod ocp;
 pub mod qp;
 pub mod real;
+pub mod riccati;
 pub mod rti;
 pub mod status;
 
@@ -69,5 +72,5 @@ pub use model::Model;
 pub use ocp::{LsqCost, Ocp};
 pub use qp::{IpmSettings, QpInfo, QpStatus};
 pub use real::{Real, Scalar};
-pub use rti::{RtiSolver, SolveInfo, SolverSettings, WarmStart, buffer_len};
+pub use rti::{CondensedQp, QpMethod, RtiSolver, SolveInfo, SolverSettings, WarmStart, buffer_len, buffer_len_for};
 pub use status::{Error, Status};

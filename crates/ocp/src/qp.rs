@@ -1,4 +1,4 @@
-//! A dense primal-dual interior-point method for box-constrained convex QPs.
+//! A primal-dual interior-point method for box-constrained convex QPs.
 //!
 //! Solves
 //! ```text
@@ -9,8 +9,13 @@
 //! ```text
 //!   H z + g - lam + nu = 0,   lam_i (z_i - lb_i) = 0,   nu_i (ub_i - z_i) = 0,   lam, nu >= 0,
 //! ```
-//! keeping `z` strictly inside the box, so primal feasibility holds at every iterate. Each
-//! iteration factorises `H + diag(lam / s + nu / t)` once (Cholesky) and solves with it twice.
+//! with explicit slacks `s = z - lb`, `t = ub - z`. Each iteration factorises
+//! `H + diag(lam / s + nu / t)` once and solves with it twice (predictor and corrector).
+//!
+//! The method only needs three operations on `H`, behind [`KktSystem`]: the gradient `H z + g`,
+//! a factorisation of `H + diag(d)` and a solve with it. [`DenseKkt`] does them with a dense
+//! packed Cholesky factor (the condensed QP); [`crate::riccati::RiccatiKkt`] does them by a
+//! Riccati recursion on the uncondensed multiple-shooting structure, in time linear in the horizon.
 
 use crate::linalg::{cholesky_packed, cholesky_solve_packed, packed_len, symv_packed};
 use crate::real::Real;
@@ -106,6 +111,96 @@ pub struct BoxQp<'a, T> {
     pub lb: &'a [T],
     /// Upper bounds (`+inf` for none).
     pub ub: &'a [T],
+}
+
+/// The operations the interior-point method needs on the QP's Hessian `H` and gradient `g`.
+pub trait KktSystem<T: Real> {
+    /// Number of variables.
+    fn dim(&self) -> usize;
+    /// `out = H z + g`.
+    fn grad(&mut self, z: &[T], out: &mut [T]);
+    /// Factorises `H + diag(d)` (`d` empty: `H` itself); `false` if it is not positive definite.
+    fn factor(&mut self, d: &[T]) -> bool;
+    /// Overwrites `x` with `(H + diag(d))^{-1} x` for the `d` of the last successful `factor`.
+    fn solve(&mut self, x: &mut [T]);
+}
+
+/// A dense QP: packed `H`, gradient `g`, and a packed factor buffer.
+#[derive(Debug)]
+pub struct DenseKkt<'a, T> {
+    /// Number of variables.
+    pub n: usize,
+    /// Packed lower triangle of `H`.
+    pub h: &'a [T],
+    /// Linear term.
+    pub g: &'a [T],
+    /// Factor storage, `packed_len(n)`.
+    pub l: &'a mut [T],
+}
+
+impl<T: Real> KktSystem<T> for DenseKkt<'_, T> {
+    fn dim(&self) -> usize {
+        self.n
+    }
+    fn grad(&mut self, z: &[T], out: &mut [T]) {
+        symv_packed(self.n, self.h, z, out);
+        for (o, g) in out[..self.n].iter_mut().zip(self.g) {
+            *o += *g;
+        }
+    }
+    fn factor(&mut self, d: &[T]) -> bool {
+        cholesky_packed(self.n, self.h, d, self.l)
+    }
+    fn solve(&mut self, x: &mut [T]) {
+        cholesky_solve_packed(self.n, self.l, x);
+    }
+}
+
+/// The interior-point vectors (see [`IpmWork`], which adds a dense factor).
+#[derive(Debug)]
+pub struct IpmVectors<'a, T> {
+    /// Primal iterate / solution.
+    pub z: &'a mut [T],
+    /// Multipliers of `z >= lb`.
+    pub lam: &'a mut [T],
+    /// Multipliers of `z <= ub`.
+    pub nu: &'a mut [T],
+    /// Slacks of the lower bounds.
+    pub s: &'a mut [T],
+    /// Slacks of the upper bounds.
+    pub t: &'a mut [T],
+    /// Newton direction.
+    pub dz: &'a mut [T],
+    /// Affine-scaling direction.
+    pub dz_aff: &'a mut [T],
+    /// Stationarity residual.
+    pub rd: &'a mut [T],
+    /// Barrier diagonal.
+    pub diag: &'a mut [T],
+}
+
+/// The number of `T`s [`IpmVectors`] needs for `n` variables.
+pub const fn ipm_vectors_len(n: usize) -> usize {
+    9 * n
+}
+
+impl<'a, T> IpmVectors<'a, T> {
+    /// Carves the vectors out of one buffer of at least [`ipm_vectors_len`]`(n)` numbers.
+    pub fn from_slice(n: usize, buf: &'a mut [T]) -> Result<Self, QpError> {
+        if buf.len() < ipm_vectors_len(n) {
+            return Err(QpError::Dimension);
+        }
+        let (z, r) = buf.split_at_mut(n);
+        let (lam, r) = r.split_at_mut(n);
+        let (nu, r) = r.split_at_mut(n);
+        let (s, r) = r.split_at_mut(n);
+        let (t, r) = r.split_at_mut(n);
+        let (dz, r) = r.split_at_mut(n);
+        let (dz_aff, r) = r.split_at_mut(n);
+        let (rd, r) = r.split_at_mut(n);
+        let (diag, _) = r.split_at_mut(n);
+        Ok(Self { z, lam, nu, s, t, dz, dz_aff, rd, diag })
+    }
 }
 
 /// Work space of the interior-point method; every slice at least `n` long, `l` at least
@@ -207,8 +302,8 @@ impl<T: Real> Side<T> {
     }
 }
 
-/// Solves a box QP. With `warm`, `work.z` is the starting point (moved strictly inside the box
-/// if needed); otherwise the start is the centre of the box (or 0 for free variables).
+/// Solves a dense box QP. With `warm`, `work.z` is the starting point (moved strictly inside the
+/// box where it has two finite sides); otherwise the start is the centre of the box (or 0).
 ///
 /// Stopping test: `|H z + g - lam + nu|_inf <= tol (1 + |g|_inf)`, every complementarity product
 /// `<= tol` and the slacks consistent with `z` to `tol`; the reported `kkt` is the largest of those
@@ -227,24 +322,61 @@ pub fn solve_box_qp<T: Real>(
     if w.z.len() < n || w.l.len() < packed_len(n) || w.t.len() < n || w.diag.len() < n {
         return Err(QpError::Dimension);
     }
-    settings.validate()?;
-    let (lb, ub, g) = (&qp.lb[..n], &qp.ub[..n], &qp.g[..n]);
-    let mut n_bounds = 0usize;
+    if qp.h[..packed_len(n)].iter().any(|v| !v.is_finite()) {
+        return Err(QpError::NonFiniteData);
+    }
     let mut g_max = T::ZERO;
+    for gi in &qp.g[..n] {
+        if !gi.is_finite() {
+            return Err(QpError::NonFiniteData);
+        }
+        g_max = g_max.max(gi.abs());
+    }
+    let mut sys = DenseKkt { n, h: qp.h, g: qp.g, l: &mut *w.l };
+    let mut v = IpmVectors {
+        z: &mut *w.z,
+        lam: &mut *w.lam,
+        nu: &mut *w.nu,
+        s: &mut *w.s,
+        t: &mut *w.t,
+        dz: &mut *w.dz,
+        dz_aff: &mut *w.dz_aff,
+        rd: &mut *w.rd,
+        diag: &mut *w.diag,
+    };
+    solve_box_ipm(&mut sys, qp.lb, qp.ub, T::ONE + g_max, &mut v, settings, warm)
+}
+
+/// The interior-point method on any [`KktSystem`] (see [`solve_box_qp`] for the stopping test);
+/// `g_scale` is `1 + |g|_inf` of the QP's linear term.
+pub fn solve_box_ipm<T: Real, K: KktSystem<T>>(
+    sys: &mut K,
+    lb: &[T],
+    ub: &[T],
+    g_scale: T,
+    w: &mut IpmVectors<'_, T>,
+    settings: &IpmSettings<T>,
+    warm: bool,
+) -> Result<QpInfo<T>, QpError> {
+    let n = sys.dim();
+    if lb.len() < n || ub.len() < n || w.z.len() < n || w.diag.len() < n || w.t.len() < n {
+        return Err(QpError::Dimension);
+    }
+    settings.validate()?;
+    let (lb, ub) = (&lb[..n], &ub[..n]);
+    let mut n_bounds = 0usize;
     for i in 0..n {
-        if lb[i].is_nan() || ub[i].is_nan() || !g[i].is_finite() {
+        if lb[i].is_nan() || ub[i].is_nan() {
             return Err(QpError::NonFiniteData);
         }
         if !(lb[i] < ub[i]) {
             return Err(QpError::EmptyBox);
         }
         n_bounds += lb[i].is_finite() as usize + ub[i].is_finite() as usize;
-        g_max = g_max.max(g[i].abs());
     }
-    if qp.h[..packed_len(n)].iter().any(|v| !v.is_finite()) {
+    if !(g_scale.is_finite()) {
         return Err(QpError::NonFiniteData);
     }
-    let g_scale = T::ONE + g_max;
 
     // Starting point: z strictly inside the box where it has two finite sides; slacks at least
     // a floor, so the start may be infeasible for one-sided bounds (the slack residuals are then
@@ -281,14 +413,14 @@ pub fn solve_box_qp<T: Real>(
         };
     }
     // Multipliers: balance the initial gradient, floored so every product starts positive.
-    symv_packed(n, qp.h, w.z, w.rd);
+    sys.grad(w.z, w.rd);
     let mut rmax = T::ZERO;
     for i in 0..n {
-        rmax = rmax.max((w.rd[i] + g[i]).abs());
+        rmax = rmax.max(w.rd[i].abs());
     }
     let floor = T::of(1e-2) * (T::ONE + rmax);
     for i in 0..n {
-        let r = w.rd[i] + g[i];
+        let r = w.rd[i];
         w.lam[i] = if lb[i].is_finite() {
             r.max(T::ZERO) + floor
         } else {
@@ -301,12 +433,12 @@ pub fn solve_box_qp<T: Real>(
         };
     }
 
-    let lower = |w: &IpmWork<'_, T>, i: usize| Side {
+    let lower = |w: &IpmVectors<'_, T>, i: usize| Side {
         s: w.s[i],
         lam: w.lam[i],
         rp: w.z[i] - lb[i] - w.s[i],
     };
-    let upper = |w: &IpmWork<'_, T>, i: usize| Side {
+    let upper = |w: &IpmVectors<'_, T>, i: usize| Side {
         s: w.t[i],
         lam: w.nu[i],
         rp: ub[i] - w.z[i] - w.t[i],
@@ -314,11 +446,11 @@ pub fn solve_box_qp<T: Real>(
     let mut iterations = 0;
     loop {
         // Residuals at the current iterate.
-        symv_packed(n, qp.h, w.z, w.rd);
+        sys.grad(w.z, w.rd);
         let (mut rd_max, mut comp_sum, mut comp_max, mut rp_max) =
             (T::ZERO, T::ZERO, T::ZERO, T::ZERO);
         for i in 0..n {
-            w.rd[i] += g[i] - w.lam[i] + w.nu[i];
+            w.rd[i] += w.nu[i] - w.lam[i];
             rd_max = rd_max.max(w.rd[i].abs());
             if lb[i].is_finite() {
                 let sd = lower(w, i);
@@ -370,7 +502,7 @@ pub fn solve_box_qp<T: Real>(
             }
             w.diag[i] = d;
         }
-        if !cholesky_packed(n, qp.h, w.diag, w.l) {
+        if !sys.factor(w.diag) {
             return Err(QpError::Factorisation);
         }
 
@@ -387,7 +519,7 @@ pub fn solve_box_qp<T: Real>(
             }
             w.dz_aff[i] = rhs;
         }
-        cholesky_solve_packed(n, w.l, w.dz_aff);
+        sys.solve(w.dz_aff);
         let mut alpha = T::ONE;
         for i in 0..n {
             let dz = w.dz_aff[i];
@@ -445,7 +577,7 @@ pub fn solve_box_qp<T: Real>(
                 }
                 w.dz[i] = rhs;
             }
-            cholesky_solve_packed(n, w.l, w.dz);
+            sys.solve(w.dz);
             // One common step length with fraction-to-boundary.
             alpha = T::INFINITY;
             for i in 0..n {

@@ -17,10 +17,11 @@
 
 use crate::condensing::condense_hessian;
 use crate::integrator::Integrator;
-use crate::linalg::{cholesky_packed, cholesky_solve_packed, packed_len, symv_packed};
+use crate::linalg::packed_len;
 use crate::model::Model;
 use crate::ocp::Ocp;
-use crate::qp::{BoxQp, IpmSettings, IpmWork, QpStatus, ipm_work_len, solve_box_qp};
+use crate::qp::{DenseKkt, IpmSettings, IpmVectors, KktSystem, QpStatus, ipm_vectors_len, solve_box_ipm};
+use crate::riccati::{RiccatiKkt, riccati_len};
 use crate::real::Real;
 use crate::status::{Error, Status};
 
@@ -44,6 +45,47 @@ impl WarmStart {
     }
 }
 
+/// How the QP of each SQP iteration is solved.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum QpMethod {
+    /// [`QpMethod::Condensed`] up to [`AUTO_RICCATI_FROM_N`] - 1 intervals, [`QpMethod::Riccati`] from there on.
+    Auto,
+    /// Full condensing and a dense Cholesky factorisation: fastest for short horizons when
+    /// bounds are active (each interior-point iteration costs one small dense factorisation).
+    Condensed,
+    /// A Riccati recursion on the multiple-shooting structure: cost and memory linear in N.
+    Riccati,
+}
+
+/// The horizon from which [`QpMethod::Auto`] uses the Riccati recursion.
+pub const AUTO_RICCATI_FROM_N: usize = 8;
+
+impl QpMethod {
+    /// The concrete method for horizon `n` (`Auto` resolved).
+    pub const fn resolve(self, n: usize) -> QpMethod {
+        match self {
+            QpMethod::Auto => {
+                if n >= AUTO_RICCATI_FROM_N {
+                    QpMethod::Riccati
+                } else {
+                    QpMethod::Condensed
+                }
+            }
+            m => m,
+        }
+    }
+
+    /// The name used in logs and summaries.
+    pub fn name(self) -> &'static str {
+        match self {
+            QpMethod::Auto => "auto",
+            QpMethod::Condensed => "condensed",
+            QpMethod::Riccati => "riccati",
+        }
+    }
+}
+
 /// Solver options.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SolverSettings<T> {
@@ -55,6 +97,12 @@ pub struct SolverSettings<T> {
     pub sqp_tol: T,
     /// Initialisation of each new RTI step.
     pub warm_start: WarmStart,
+    /// QP solution method.
+    pub qp_method: QpMethod,
+    /// When the unconstrained minimiser is inside the bounds, also compute its KKT residual
+    /// (one Hessian-vector product); otherwise `qp_kkt` is reported as 0 for those steps, which
+    /// is exact up to the rounding of the factorisation.
+    pub check_unconstrained_kkt: bool,
 }
 
 impl<T: Real> Default for SolverSettings<T> {
@@ -64,6 +112,8 @@ impl<T: Real> Default for SolverSettings<T> {
             sqp_max_iter: 200,
             sqp_tol: T::of(1e-4),
             warm_start: WarmStart::Keep,
+            qp_method: QpMethod::Auto,
+            check_unconstrained_kkt: false,
         }
     }
 }
@@ -86,6 +136,21 @@ impl<T: Real> SolverSettings<T> {
     }
 }
 
+/// A condensed QP, borrowed from the solver (see [`RtiSolver::condensed_qp`]).
+#[derive(Clone, Copy, Debug)]
+pub struct CondensedQp<'a, T> {
+    /// Number of variables (`N NU`).
+    pub n: usize,
+    /// Packed lower triangle of the Hessian.
+    pub h: &'a [T],
+    /// Gradient.
+    pub g: &'a [T],
+    /// Lower bounds of the steps.
+    pub lb: &'a [T],
+    /// Upper bounds of the steps.
+    pub ub: &'a [T],
+}
+
 /// What one RTI feedback or one full SQP solve reports.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SolveInfo<T> {
@@ -103,15 +168,30 @@ pub struct SolveInfo<T> {
     pub kkt: T,
 }
 
-/// The number of `T`s the solver's buffer needs for horizon `n`.
+/// The number of `T`s the solver's buffer needs for horizon `n` with [`QpMethod::Auto`].
 pub const fn buffer_len(nx: usize, nu: usize, n: usize) -> usize {
+    buffer_len_for(nx, nu, n, QpMethod::Auto)
+}
+
+/// The number of `T`s the solver's buffer needs for horizon `n` and QP method `method`.
+pub const fn buffer_len_for(nx: usize, nu: usize, n: usize, method: QpMethod) -> usize {
     let nv = n * nu;
-    (n + 1) * nx * 4 // x, xref, dx, lam
+    common_len(nx, nu, n) + qp_region_len(nx, nu, n, method.resolve(n)) + ipm_vectors_len(nv)
+}
+
+const fn common_len(nx: usize, nu: usize, n: usize) -> usize {
+    let nv = n * nu;
+    (n + 1) * nx * 3 // x, xref, dx
         + n * nu * 2 // u, uref
         + n * nx * (nx + nu + 1) // A, B, c
-        + packed_len(nv) // H
         + nv * 3 // g, lb, ub
-        + ipm_work_len(nv)
+}
+
+const fn qp_region_len(nx: usize, nu: usize, n: usize, method: QpMethod) -> usize {
+    match method {
+        QpMethod::Riccati => riccati_len(nx, nu, n),
+        _ => 2 * packed_len(n * nu), // H and its factor
+    }
 }
 
 struct Views<'a, T, const NX: usize, const NU: usize> {
@@ -123,10 +203,12 @@ struct Views<'a, T, const NX: usize, const NU: usize> {
     a: &'a mut [[[T; NX]; NX]],
     b: &'a mut [[[T; NU]; NX]],
     c: &'a mut [[T; NX]],
-    h: &'a mut [T],
     g: &'a mut [T],
     lb: &'a mut [T],
     ub: &'a mut [T],
+    /// H and its factor (condensed) or the Riccati factors.
+    qp: &'a mut [T],
+    /// Interior-point vectors.
     ipm: &'a mut [T],
 }
 
@@ -141,7 +223,7 @@ fn take_rows<'a, T, const C: usize>(buf: &mut &'a mut [T], rows: usize) -> &'a m
     take(buf, rows * C).as_chunks_mut::<C>().0
 }
 
-fn views<T, const NX: usize, const NU: usize>(n: usize, buf: &mut [T]) -> Views<'_, T, NX, NU> {
+fn views<T, const NX: usize, const NU: usize>(n: usize, method: QpMethod, buf: &mut [T]) -> Views<'_, T, NX, NU> {
     let nv = n * NU;
     let mut r = buf;
     let x = take_rows::<T, NX>(&mut r, n + 1);
@@ -160,11 +242,11 @@ fn views<T, const NX: usize, const NU: usize>(n: usize, buf: &mut [T]) -> Views<
         .as_chunks_mut::<NX>()
         .0;
     let c = take_rows::<T, NX>(&mut r, n);
-    let h = take(&mut r, packed_len(nv));
     let g = take(&mut r, nv);
     let lb = take(&mut r, nv);
     let ub = take(&mut r, nv);
-    let ipm = take(&mut r, ipm_work_len(nv));
+    let qp = take(&mut r, qp_region_len(NX, NU, n, method));
+    let ipm = take(&mut r, ipm_vectors_len(nv));
     Views {
         x,
         xref,
@@ -174,10 +256,10 @@ fn views<T, const NX: usize, const NU: usize>(n: usize, buf: &mut [T]) -> Views<
         a,
         b,
         c,
-        h,
         g,
         lb,
         ub,
+        qp,
         ipm,
     }
 }
@@ -195,6 +277,8 @@ where
     ocp: Ocp<T, NX, NU>,
     settings: SolverSettings<T>,
     buf: B,
+    /// The resolved QP method (never `Auto`).
+    method: QpMethod,
     dt: T,
     /// The stage weights scaled by dt.
     q_dt: [[T; NX]; NX],
@@ -214,9 +298,14 @@ where
     I: Integrator<T, M, NX, NU>,
     B: AsMut<[T]> + AsRef<[T]>,
 {
-    /// The buffer length this solver type needs for horizon `n`.
+    /// The buffer length this solver type needs for horizon `n` (with [`QpMethod::Auto`]).
     pub const fn buffer_len(n: usize) -> usize {
         buffer_len(NX, NU, n)
+    }
+
+    /// The QP method in use (resolved from the settings for this horizon).
+    pub fn qp_method(&self) -> QpMethod {
+        self.method
     }
 
     /// Builds a solver. The iterate starts at all-zero states and the model's safe input; call
@@ -236,7 +325,8 @@ where
                 "dimensions: NX and NU must be at least 1",
             ));
         }
-        if buf.as_mut().len() < buffer_len(NX, NU, ocp.n) {
+        let method = settings.qp_method.resolve(ocp.n);
+        if buf.as_mut().len() < buffer_len_for(NX, NU, ocp.n, method) {
             return Err(Error::BufferTooSmall);
         }
         let dt = ocp.dt();
@@ -255,6 +345,7 @@ where
             ocp,
             settings,
             buf,
+            method,
             dt,
             q_dt,
             s_dt,
@@ -269,7 +360,7 @@ where
 
     /// Sets every state of the iterate to `x` and every input to `u` (the cold start).
     pub fn initialize(&mut self, x: &[T; NX], u: &[T; NU]) {
-        let v = views::<T, NX, NU>(self.ocp.n, self.buf.as_mut());
+        let v = views::<T, NX, NU>(self.ocp.n, self.method, self.buf.as_mut());
         v.x.iter_mut().for_each(|r| *r = *x);
         v.u.iter_mut().for_each(|r| *r = *u);
         self.prepared = false;
@@ -318,7 +409,7 @@ where
         if k >= self.ocp.n {
             return Err(Error::StageOutOfRange);
         }
-        let v = views::<T, NX, NU>(self.ocp.n, self.buf.as_mut());
+        let v = views::<T, NX, NU>(self.ocp.n, self.method, self.buf.as_mut());
         v.xref[k] = *x;
         v.uref[k] = *u;
         Ok(())
@@ -327,7 +418,7 @@ where
     /// Sets the terminal reference `xref_N`.
     pub fn set_terminal_reference(&mut self, x: &[T; NX]) {
         let n = self.ocp.n;
-        let v = views::<T, NX, NU>(n, self.buf.as_mut());
+        let v = views::<T, NX, NU>(n, self.method, self.buf.as_mut());
         v.xref[n] = *x;
     }
 
@@ -357,11 +448,34 @@ where
         })
     }
 
+    /// The condensed QP of the current linearisation for the measured state `x0`:
+    /// `min 0.5 du' H du + g' du, lb <= du <= ub` in the input steps `du`, with `H` as a packed
+    /// lower triangle (see [`crate::linalg`]). For inspection and for comparing QP solvers; needs
+    /// [`QpMethod::Condensed`] (the Riccati path never forms `H`) and a successful
+    /// [`Self::prepare`]. Does not change the iterate.
+    pub fn condensed_qp(&mut self, x0: &[T; NX]) -> Result<CondensedQp<'_, T>, Error> {
+        if self.method != QpMethod::Condensed {
+            return Err(Error::InvalidSettings("condensed_qp: needs qp_method = Condensed"));
+        }
+        if !self.prepared {
+            return Err(Error::NotPrepared);
+        }
+        if x0.iter().any(|v| !v.is_finite()) {
+            return Err(Error::NonFiniteState);
+        }
+        self.gradient(x0)?;
+        let n = self.ocp.n;
+        let nv = n * NU;
+        let v = views::<T, NX, NU>(n, self.method, self.buf.as_mut());
+        let (h, _) = v.qp.split_at(packed_len(nv));
+        Ok(CondensedQp { n: nv, h, g: v.g, lb: v.lb, ub: v.ub })
+    }
+
     /// RTI preparation phase, run before the next measurement arrives: (shift,) integrate with
     /// sensitivities, condense the Hessian and factorise it.
     pub fn prepare(&mut self) -> Result<(), Error> {
         if self.fresh_solution && self.settings.warm_start == WarmStart::Shift {
-            let v = views::<T, NX, NU>(self.ocp.n, self.buf.as_mut());
+            let v = views::<T, NX, NU>(self.ocp.n, self.method, self.buf.as_mut());
             v.x.copy_within(1.., 0);
             let n = v.u.len();
             v.u.copy_within(1.., 0);
@@ -471,7 +585,7 @@ where
     /// Integration with sensitivities, gaps, condensed Hessian and its factor.
     fn linearize(&mut self) -> Result<(), Error> {
         let n = self.ocp.n;
-        let v = views::<T, NX, NU>(n, self.buf.as_mut());
+        let v = views::<T, NX, NU>(n, self.method, self.buf.as_mut());
         for k in 0..n {
             let xn = self.integrator.simulate_sens(
                 &self.model,
@@ -495,19 +609,19 @@ where
                 return Err(Error::NonFiniteResult);
             }
         }
-        condense_hessian::<T, NX, NU>(
-            n,
-            v.a,
-            v.b,
-            &self.q_dt,
-            &self.s_dt,
-            &self.r_dt,
-            &self.ocp.cost.q_n,
-            v.h,
-        );
-        let nv = n * NU;
-        let work = IpmWork::from_slice(nv, v.ipm)?;
-        if !cholesky_packed(nv, v.h, &[], work.l) {
+        let ok = match self.method {
+            QpMethod::Riccati => {
+                let mut sys = riccati_kkt(v.qp, v.a, v.b, &self.q_dt, &self.s_dt, &self.r_dt, &self.ocp.cost.q_n, &[]);
+                sys.factor(&[])
+            }
+            _ => {
+                let nv = n * NU;
+                let (h, l) = v.qp.split_at_mut(packed_len(nv));
+                condense_hessian::<T, NX, NU>(n, v.a, v.b, &self.q_dt, &self.s_dt, &self.r_dt, &self.ocp.cost.q_n, h);
+                DenseKkt { n: nv, h, g: &[], l }.factor(&[])
+            }
+        };
+        if !ok {
             return Err(Error::Factorisation);
         }
         self.prepared = true;
@@ -517,7 +631,7 @@ where
     /// Condensed gradient and step bounds for the measured state `x0` at the current linearisation.
     fn gradient(&mut self, x0: &[T; NX]) -> Result<(), Error> {
         let n = self.ocp.n;
-        let v = views::<T, NX, NU>(n, self.buf.as_mut());
+        let v = views::<T, NX, NU>(n, self.method, self.buf.as_mut());
         // Free response of the linearised dynamics with zero input steps.
         for i in 0..NX {
             v.dx[0][i] = x0[i] - v.x[0][i];
@@ -594,7 +708,7 @@ where
     /// The NLP's KKT residual at the current linearisation (after `gradient`).
     fn nlp_kkt(&mut self, x0: &[T; NX]) -> T {
         let n = self.ocp.n;
-        let v = views::<T, NX, NU>(n, self.buf.as_mut());
+        let v = views::<T, NX, NU>(n, self.method, self.buf.as_mut());
         let mut r = T::ZERO;
         for i in 0..NX {
             r = r.max((x0[i] - v.x[0][i]).abs());
@@ -617,36 +731,47 @@ where
     fn qp_step(&mut self, x0: &[T; NX], _rti: bool) -> Result<(Status, usize, T), Error> {
         let n = self.ocp.n;
         let nv = n * NU;
-        let v = views::<T, NX, NU>(n, self.buf.as_mut());
-        let mut w = IpmWork::from_slice(nv, v.ipm)?;
+        let v = views::<T, NX, NU>(n, self.method, self.buf.as_mut());
+        let mut w = IpmVectors::from_slice(nv, v.ipm)?;
+        let mut g_max = T::ZERO;
+        for gi in v.g.iter() {
+            g_max = g_max.max(gi.abs());
+        }
+        let mut sys = match self.method {
+            QpMethod::Riccati => AnyKkt::Riccati(riccati_kkt(
+                v.qp,
+                v.a,
+                v.b,
+                &self.q_dt,
+                &self.s_dt,
+                &self.r_dt,
+                &self.ocp.cost.q_n,
+                v.g,
+            )),
+            _ => {
+                let (h, l) = v.qp.split_at_mut(packed_len(nv));
+                AnyKkt::Dense(DenseKkt { n: nv, h, g: v.g, l })
+            }
+        };
         // Unconstrained minimiser -H^{-1} g with the factor from the preparation phase.
         for i in 0..nv {
             w.z[i] = -v.g[i];
         }
-        cholesky_solve_packed(nv, w.l, w.z);
+        sys.solve(w.z);
         let inside = (0..nv).all(|i| w.z[i] >= v.lb[i] && w.z[i] <= v.ub[i]);
         let (status, iterations, kkt) = if inside {
-            // KKT of the QP with all multipliers zero: the residual of H z + g.
-            symv_packed(nv, v.h, w.z, w.rd);
+            // All multipliers zero: the KKT residual is that of H z + g.
             let mut r = T::ZERO;
-            for i in 0..nv {
-                r = r.max((w.rd[i] + v.g[i]).abs());
+            if self.settings.check_unconstrained_kkt {
+                sys.grad(w.z, w.rd);
+                for i in 0..nv {
+                    r = r.max(w.rd[i].abs());
+                }
             }
             (Status::Converged, 0, r)
         } else {
-            let qp = BoxQp {
-                n: nv,
-                h: v.h,
-                g: v.g,
-                lb: v.lb,
-                ub: v.ub,
-            };
-            let info = solve_box_qp(&qp, &mut w, &self.settings.qp, true)?;
-            let st = if info.status == QpStatus::Solved {
-                Status::Converged
-            } else {
-                Status::QpNotConverged
-            };
+            let info = solve_box_ipm(&mut sys, v.lb, v.ub, T::ONE + g_max, &mut w, &self.settings.qp, true)?;
+            let st = if info.status == QpStatus::Solved { Status::Converged } else { Status::QpNotConverged };
             (st, info.iterations, info.kkt)
         };
         // Expand and update.
@@ -686,6 +811,59 @@ where
 fn unreachable_ok<T>() -> Result<T, Error> {
     // The loop above returns at `it == sqp_max_iter` at the latest.
     Err(Error::InvalidSettings("sqp_max_iter"))
+}
+
+/// The QP path of a solver: static dispatch between the two KKT systems.
+enum AnyKkt<'a, T, const NX: usize, const NU: usize> {
+    Dense(DenseKkt<'a, T>),
+    Riccati(RiccatiKkt<'a, T, NX, NU>),
+}
+
+impl<T: Real, const NX: usize, const NU: usize> KktSystem<T> for AnyKkt<'_, T, NX, NU> {
+    fn dim(&self) -> usize {
+        match self {
+            AnyKkt::Dense(k) => k.dim(),
+            AnyKkt::Riccati(k) => k.dim(),
+        }
+    }
+    fn grad(&mut self, z: &[T], out: &mut [T]) {
+        match self {
+            AnyKkt::Dense(k) => k.grad(z, out),
+            AnyKkt::Riccati(k) => k.grad(z, out),
+        }
+    }
+    fn factor(&mut self, d: &[T]) -> bool {
+        match self {
+            AnyKkt::Dense(k) => k.factor(d),
+            AnyKkt::Riccati(k) => k.factor(d),
+        }
+    }
+    fn solve(&mut self, x: &mut [T]) {
+        match self {
+            AnyKkt::Dense(k) => k.solve(x),
+            AnyKkt::Riccati(k) => k.solve(x),
+        }
+    }
+}
+
+/// Carves the Riccati factors out of the QP region of the buffer.
+fn riccati_kkt<'a, T: Real, const NX: usize, const NU: usize>(
+    region: &'a mut [T],
+    a: &'a [[[T; NX]; NX]],
+    b: &'a [[[T; NU]; NX]],
+    q: &'a [[T; NX]; NX],
+    s: &'a [[T; NX]; NU],
+    r: &'a [[T; NU]; NU],
+    q_n: &'a [[T; NX]; NX],
+    g: &'a [T],
+) -> RiccatiKkt<'a, T, NX, NU> {
+    let n = a.len();
+    let mut rest = region;
+    let y = take(&mut rest, n * NU * NX).as_chunks_mut::<NX>().0.as_chunks_mut::<NU>().0;
+    let l = take(&mut rest, n * NU * NU).as_chunks_mut::<NU>().0.as_chunks_mut::<NU>().0;
+    let v = take_rows::<T, NU>(&mut rest, n);
+    let dx = take_rows::<T, NX>(&mut rest, n + 1);
+    RiccatiKkt { a, b, q, s, r, q_n, g, y, l, v, dx }
 }
 
 #[inline(always)]

@@ -5,6 +5,8 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use nanompc_ocp::condensing::condense_hessian;
 use nanompc_ocp::linalg::{cholesky_packed, packed_len};
+use nanompc_ocp::qp::KktSystem;
+use nanompc_ocp::riccati::RiccatiKkt;
 use nanompc_ocp::{Erk, Integrator};
 use nanompc_quad::{NU, NX, RateModel, RateParams, Vehicle};
 use nanompc_sim::nmpc::{NmpcConfig, NmpcController};
@@ -94,6 +96,21 @@ fn bench(c: &mut Criterion) {
         let mut l = vec![0.0; h.len()];
         c.bench_function(&format!("cholesky_n{n}"), |bn| {
             bn.iter(|| cholesky_packed(n * NU, black_box(&h), &[], &mut l))
+        });
+        let mut ys = vec![[[0.0; NX]; NU]; n];
+        let mut ls = vec![[[0.0; NU]; NU]; n];
+        let mut vs = vec![[0.0; NU]; n];
+        let mut dxs = vec![[0.0; NX]; n + 1];
+        let g = vec![0.1; n * NU];
+        let mut kkt = RiccatiKkt { a: &a, b: &b, q: &q, s: &s, r: &r, q_n: &q, g: &g, y: &mut ys, l: &mut ls, v: &mut vs, dx: &mut dxs };
+        c.bench_function(&format!("riccati_factor_n{n}"), |bn| bn.iter(|| kkt.factor(black_box(&[]))));
+        let x0 = vec![0.3; n * NU];
+        let mut x = x0.clone();
+        c.bench_function(&format!("riccati_solve_n{n}"), |bn| {
+            bn.iter(|| {
+                x.copy_from_slice(&x0);
+                kkt.solve(black_box(&mut x))
+            })
         });
     }
     for n in [10usize, 20, 50] {

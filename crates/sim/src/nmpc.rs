@@ -2,8 +2,8 @@
 
 use crate::controller::{Command, Controller, StepStats};
 use crate::plant::State;
-use nanompc_ocp::{AnyErk, Error, IpmSettings, LsqCost, Ocp, RtiSolver, SolverSettings, WarmStart};
-use nanompc_quad::{NU, NX, RateModel, RateParams, Vehicle};
+use nanompc_ocp::{AnyErk, Error, Integrator, IpmSettings, LsqCost, Model, Ocp, QpMethod, RtiSolver, SolverSettings, WarmStart};
+use nanompc_quad::{NU, NX, RateErk, RateModel, RateParams, Vehicle};
 use nanompc_traj::Trajectory;
 use std::time::Instant;
 
@@ -35,6 +35,62 @@ pub struct NmpcConfig {
     pub qp_tol: f64,
     /// QP iteration limit.
     pub qp_max_iter: usize,
+    /// QP method (condensed, Riccati, or chosen by horizon).
+    pub qp_method: QpMethod,
+    /// How the integrator's sensitivities are computed.
+    pub sensitivities: Sensitivities,
+}
+
+/// How the shooting intervals' Jacobians are computed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Sensitivities {
+    /// The rate model's structure-exploiting integrator ([`RateErk`]), the default.
+    Structured,
+    /// The generic integrator with dual numbers ([`AnyErk`]), as for any user model.
+    Dual,
+}
+
+impl Sensitivities {
+    /// The name used in summaries.
+    pub fn name(self) -> &'static str {
+        match self {
+            Sensitivities::Structured => "structured",
+            Sensitivities::Dual => "dual",
+        }
+    }
+}
+
+/// The integrator of the NMPC: either path, one type (static dispatch by `match`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum RateIntegrator {
+    /// Structure-exploiting.
+    Structured(RateErk<f64>),
+    /// Generic dual numbers.
+    Dual(AnyErk<f64>),
+}
+
+impl Integrator<f64, RateModel, NX, NU> for RateIntegrator {
+    fn simulate(&self, m: &RateModel, p: &<RateModel as Model<f64, NX, NU>>::Param, x: &[f64; NX], u: &[f64; NU], h: f64) -> [f64; NX] {
+        match self {
+            RateIntegrator::Structured(i) => i.simulate(m, p, x, u, h),
+            RateIntegrator::Dual(i) => i.simulate(m, p, x, u, h),
+        }
+    }
+    fn simulate_sens(
+        &self,
+        m: &RateModel,
+        p: &<RateModel as Model<f64, NX, NU>>::Param,
+        x: &[f64; NX],
+        u: &[f64; NU],
+        h: f64,
+        a: &mut [[f64; NX]; NX],
+        b: &mut [[f64; NU]; NX],
+    ) -> [f64; NX] {
+        match self {
+            RateIntegrator::Structured(i) => i.simulate_sens(m, p, x, u, h, a, b),
+            RateIntegrator::Dual(i) => i.simulate_sens(m, p, x, u, h, a, b),
+        }
+    }
 }
 
 impl NmpcConfig {
@@ -53,6 +109,8 @@ impl NmpcConfig {
             warm_start: WarmStart::Keep,
             qp_tol: 1e-8,
             qp_max_iter: 50,
+            qp_method: QpMethod::Auto,
+            sensitivities: Sensitivities::Structured,
         }
     }
 
@@ -65,7 +123,7 @@ impl NmpcConfig {
 /// The NMPC controller.
 #[derive(Debug)]
 pub struct NmpcController {
-    solver: RtiSolver<f64, RateModel, AnyErk<f64>, Vec<f64>, NX, NU>,
+    solver: RtiSolver<f64, RateModel, RateIntegrator, Vec<f64>, NX, NU>,
     config: NmpcConfig,
     initialized: bool,
 }
@@ -74,9 +132,13 @@ impl NmpcController {
     /// Builds the solver for `config`.
     pub fn new(config: NmpcConfig) -> Result<Self, Error> {
         let v = &config.vehicle;
-        let integrator = AnyErk::with_stages(config.rk_stages, config.rk_steps).ok_or(
-            Error::InvalidSettings("integrator: stages 1..=4 and steps >= 1"),
-        )?;
+        let bad = Error::InvalidSettings("integrator: stages 1..=4 and steps >= 1");
+        let integrator = match config.sensitivities {
+            Sensitivities::Structured => {
+                RateIntegrator::Structured(RateErk::with_stages(config.rk_stages, config.rk_steps).ok_or(bad)?)
+            }
+            Sensitivities::Dual => RateIntegrator::Dual(AnyErk::with_stages(config.rk_stages, config.rk_steps).ok_or(bad)?),
+        };
         let mut w_x = [0.0; NX];
         let mut w_u = [0.0; NU];
         w_x.copy_from_slice(&config.w_stage[..NX]);
@@ -96,9 +158,10 @@ impl NmpcController {
                 ..IpmSettings::default()
             },
             warm_start: config.warm_start,
+            qp_method: config.qp_method,
             ..SolverSettings::default()
         };
-        let buf = vec![0.0; nanompc_ocp::buffer_len(NX, NU, config.horizon.max(1))];
+        let buf = vec![0.0; nanompc_ocp::buffer_len_for(NX, NU, config.horizon.max(1), config.qp_method)];
         let solver = RtiSolver::new(RateModel, integrator, RateParams::of(v), ocp, settings, buf)?;
         Ok(Self {
             solver,
@@ -113,7 +176,7 @@ impl NmpcController {
     }
 
     /// The underlying solver.
-    pub fn solver(&self) -> &RtiSolver<f64, RateModel, AnyErk<f64>, Vec<f64>, NX, NU> {
+    pub fn solver(&self) -> &RtiSolver<f64, RateModel, RateIntegrator, Vec<f64>, NX, NU> {
         &self.solver
     }
 

@@ -26,6 +26,10 @@ pub struct ConfigSummary {
     pub vehicle: &'static str,
     /// QP tolerance.
     pub qp_tol: f64,
+    /// QP method in use (`condensed` or `riccati`).
+    pub qp_method: &'static str,
+    /// Sensitivity computation (`structured` or `dual`).
+    pub sensitivities: &'static str,
     /// Plant description.
     pub plant: String,
 }
@@ -42,6 +46,8 @@ impl ConfigSummary {
             warm_start: c.warm_start.name(),
             vehicle: c.vehicle.name,
             qp_tol: c.qp_tol,
+            qp_method: c.qp_method.resolve(c.horizon).name(),
+            sensitivities: c.sensitivities.name(),
             plant: plant.to_string(),
         }
     }

@@ -1,0 +1,321 @@
+//! The structure-exploiting QP path: a Riccati recursion on the multiple-shooting QP.
+//!
+//! The QP in the input steps `du` (states eliminated through the linearised dynamics, as in
+//! [`crate::condensing`]) has the Hessian `H` of the linear-quadratic problem
+//! ```text
+//!   min sum_k 0.5 [dx; du]' [[Q, S'], [S, R + D_k]] [dx; du] + 0.5 dx_N' W_N dx_N
+//!   s.t. dx_0 = 0,  dx_{k+1} = A_k dx_k + B_k du_k
+//! ```
+//! (`D_k` the interior point's barrier diagonal). [`RiccatiKkt`] performs the three operations
+//! the interior-point method needs without forming `H`:
+//!
+//! - `factor(d)`: the backward Riccati recursion
+//!   `Re_k = R + D_k + B' P B`, `Se_k = S + B' P A`, `Re_k = L_k L_k'`, `Y_k = L_k^{-1} Se_k`,
+//!   `P_k = Q + A' P A - Y_k' Y_k`, with `P_N = W_N`, storing only `L_k` and `Y_k`;
+//! - `solve(x)`: `(H + D)^{-1} x` by one backward vector sweep and one forward sweep;
+//! - `grad(z)`: `H z + g` by a forward and an adjoint sweep.
+//!
+//! Every operation is linear in the horizon: `O(N (NX^3 + NX^2 NU))` for the factorisation and
+//! `O(N NX (NX + NU))` for the sweeps, against `O(N^2 NU NX^2 + N^3 NU^3)` for condensing and a
+//! dense Cholesky factorisation.
+
+use crate::qp::KktSystem;
+use crate::real::Real;
+
+/// Riccati factorisation data and scratch of one horizon, borrowed from the solver's buffer.
+#[derive(Debug)]
+pub struct RiccatiKkt<'a, T, const NX: usize, const NU: usize> {
+    /// Dynamics Jacobians `A_k`.
+    pub a: &'a [[[T; NX]; NX]],
+    /// Input Jacobians `B_k`.
+    pub b: &'a [[[T; NU]; NX]],
+    /// Stage weights (already scaled by dt) and terminal weight.
+    pub q: &'a [[T; NX]; NX],
+    /// Cross weight `S` (rows: inputs).
+    pub s: &'a [[T; NX]; NU],
+    /// Input weight `R`.
+    pub r: &'a [[T; NU]; NU],
+    /// Terminal weight `W_N`.
+    pub q_n: &'a [[T; NX]; NX],
+    /// The QP's linear term `g` (the gradient at `du = 0`); may be empty while only factorising.
+    pub g: &'a [T],
+    /// `Y_k = L_k^{-1} Se_k` per stage.
+    pub y: &'a mut [[[T; NX]; NU]],
+    /// `L_k`, lower triangular with the *inverse* of its diagonal stored on the diagonal.
+    pub l: &'a mut [[[T; NU]; NU]],
+    /// Scratch: one vector per stage.
+    pub v: &'a mut [[T; NU]],
+    /// Scratch: one state vector per stage boundary (`N + 1`).
+    pub dx: &'a mut [[T; NX]],
+}
+
+/// Storage [`RiccatiKkt`] needs for horizon `n`, in `T`s: `Y`, `L`, one input and one state
+/// vector per stage.
+pub const fn riccati_len(nx: usize, nu: usize, n: usize) -> usize {
+    n * (nu * nx + nu * nu + nu) + (n + 1) * nx
+}
+
+impl<T: Real, const NX: usize, const NU: usize> RiccatiKkt<'_, T, NX, NU> {
+    fn n(&self) -> usize {
+        self.a.len()
+    }
+
+    /// `y = L^{-1} y` for stage `k`'s factor.
+    #[inline(always)]
+    fn forward_sub(l: &[[T; NU]; NU], y: &mut [T; NU]) {
+        for i in 0..NU {
+            let mut acc = y[i];
+            for j in 0..i {
+                acc -= l[i][j] * y[j];
+            }
+            y[i] = acc * l[i][i];
+        }
+    }
+
+    /// `y = L'^{-1} y`.
+    #[inline(always)]
+    fn backward_sub(l: &[[T; NU]; NU], y: &mut [T; NU]) {
+        for i in (0..NU).rev() {
+            let mut acc = y[i];
+            for j in i + 1..NU {
+                acc -= l[j][i] * y[j];
+            }
+            y[i] = acc * l[i][i];
+        }
+    }
+}
+
+impl<T: Real, const NX: usize, const NU: usize> KktSystem<T> for RiccatiKkt<'_, T, NX, NU> {
+    fn dim(&self) -> usize {
+        self.n() * NU
+    }
+
+    fn grad(&mut self, z: &[T], out: &mut [T]) {
+        let n = self.n();
+        // Forward: dx_{k+1} = A dx_k + B z_k, dx_0 = 0.
+        self.dx[0] = [T::ZERO; NX];
+        for k in 0..n {
+            let zk = &z[k * NU..(k + 1) * NU];
+            let (a, b) = (&self.a[k], &self.b[k]);
+            let mut next = [T::ZERO; NX];
+            for i in 0..NX {
+                let mut acc = T::ZERO;
+                for j in 0..NX {
+                    acc += a[i][j] * self.dx[k][j];
+                }
+                for j in 0..NU {
+                    acc += b[i][j] * zk[j];
+                }
+                next[i] = acc;
+            }
+            self.dx[k + 1] = next;
+        }
+        // Adjoint: lam_N = W_N dx_N; (H z)_k = S dx_k + R z_k + B' lam_{k+1};
+        // lam_k = Q dx_k + S' z_k + A' lam_{k+1}.
+        let mut lam = [T::ZERO; NX];
+        for i in 0..NX {
+            let mut acc = T::ZERO;
+            for j in 0..NX {
+                acc += self.q_n[i][j] * self.dx[n][j];
+            }
+            lam[i] = acc;
+        }
+        for k in (0..n).rev() {
+            let zk = &z[k * NU..(k + 1) * NU];
+            let (a, b, dx) = (&self.a[k], &self.b[k], &self.dx[k]);
+            for j in 0..NU {
+                let mut acc = if self.g.is_empty() { T::ZERO } else { self.g[k * NU + j] };
+                for i in 0..NX {
+                    acc += self.s[j][i] * dx[i] + b[i][j] * lam[i];
+                }
+                for i in 0..NU {
+                    acc += self.r[j][i] * zk[i];
+                }
+                out[k * NU + j] = acc;
+            }
+            let mut nl = [T::ZERO; NX];
+            for i in 0..NX {
+                let mut acc = T::ZERO;
+                for j in 0..NX {
+                    acc += self.q[i][j] * dx[j];
+                }
+                for j in 0..NU {
+                    acc += self.s[j][i] * zk[j];
+                }
+                nl[i] = acc;
+            }
+            for r in 0..NX {
+                let lr = lam[r];
+                for i in 0..NX {
+                    nl[i] += a[r][i] * lr;
+                }
+            }
+            lam = nl;
+        }
+    }
+
+    fn factor(&mut self, d: &[T]) -> bool {
+        let n = self.n();
+        let mut p = *self.q_n;
+        for k in (0..n).rev() {
+            let (a, b) = (&self.a[k], &self.b[k]);
+            // PA = P A, PB = P B.
+            let mut pa = [[T::ZERO; NX]; NX];
+            let mut pb = [[T::ZERO; NU]; NX];
+            for row in 0..NX {
+                for m in 0..NX {
+                    let prm = p[row][m];
+                    for c in 0..NX {
+                        pa[row][c] += prm * a[m][c];
+                    }
+                    for c in 0..NU {
+                        pb[row][c] += prm * b[m][c];
+                    }
+                }
+            }
+            // Re = R + D + B' PB (lower part), Se = S + B' PA.
+            let mut re = *self.r;
+            let mut se = *self.s;
+            for i in 0..NU {
+                for j in 0..=i {
+                    let mut acc = T::ZERO;
+                    for m in 0..NX {
+                        acc += b[m][i] * pb[m][j];
+                    }
+                    re[i][j] += acc;
+                }
+                if let Some(di) = d.get(k * NU + i) {
+                    re[i][i] += *di;
+                }
+                for c in 0..NX {
+                    let mut acc = T::ZERO;
+                    for m in 0..NX {
+                        acc += b[m][i] * pa[m][c];
+                    }
+                    se[i][c] += acc;
+                }
+            }
+            // Cholesky of Re, inverse diagonal stored.
+            let l = &mut self.l[k];
+            for j in 0..NU {
+                let mut s = re[j][j];
+                for m in 0..j {
+                    s -= l[j][m] * l[j][m];
+                }
+                if !(s > T::ZERO) || !s.is_finite() {
+                    return false;
+                }
+                let inv = T::ONE / s.sqrt();
+                l[j][j] = inv;
+                for i in j + 1..NU {
+                    let mut v = re[i][j];
+                    for m in 0..j {
+                        v -= l[i][m] * l[j][m];
+                    }
+                    l[i][j] = v * inv;
+                }
+                for i in 0..j {
+                    l[i][j] = T::ZERO;
+                }
+            }
+            // Y = L^{-1} Se, column by column of Se.
+            let y = &mut self.y[k];
+            for c in 0..NX {
+                let mut col = [T::ZERO; NU];
+                for i in 0..NU {
+                    col[i] = se[i][c];
+                }
+                Self::forward_sub(l, &mut col);
+                for i in 0..NU {
+                    y[i][c] = col[i];
+                }
+            }
+            // P = Q + A' PA - Y' Y: the lower triangle, then mirrored (P stays exactly symmetric).
+            let mut pn = *self.q;
+            for rr in 0..NX {
+                for c in 0..=rr {
+                    let mut acc = pn[rr][c];
+                    for m in 0..NX {
+                        acc += a[m][rr] * pa[m][c];
+                    }
+                    for i in 0..NU {
+                        acc -= y[i][rr] * y[i][c];
+                    }
+                    pn[rr][c] = acc;
+                }
+            }
+            for rr in 0..NX {
+                for c in rr + 1..NX {
+                    pn[rr][c] = pn[c][rr];
+                }
+            }
+            p = pn;
+        }
+        true
+    }
+
+    fn solve(&mut self, x: &mut [T]) {
+        let n = self.n();
+        // Minimise 0.5 du' (H + D) du - x' du: backward sweep with linear term -x.
+        let mut pv = [T::ZERO; NX];
+        for k in (0..n).rev() {
+            let (a, b) = (&self.a[k], &self.b[k]);
+            let mut re = [T::ZERO; NU];
+            for j in 0..NU {
+                let mut acc = -x[k * NU + j];
+                for i in 0..NX {
+                    acc += b[i][j] * pv[i];
+                }
+                re[j] = acc;
+            }
+            Self::forward_sub(&self.l[k], &mut re);
+            self.v[k] = re;
+            let y = &self.y[k];
+            let mut np = [T::ZERO; NX];
+            for r in 0..NX {
+                let pr = pv[r];
+                for i in 0..NX {
+                    np[i] += a[r][i] * pr;
+                }
+            }
+            for j in 0..NU {
+                let rj = re[j];
+                for i in 0..NX {
+                    np[i] -= y[j][i] * rj;
+                }
+            }
+            pv = np;
+        }
+        // Forward: du_k = -L'^{-1} (Y_k dx_k + v_k), dx_{k+1} = A dx_k + B du_k.
+        let mut dx = [T::ZERO; NX];
+        for k in 0..n {
+            let y = &self.y[k];
+            let mut w = self.v[k];
+            for j in 0..NU {
+                let mut acc = T::ZERO;
+                for i in 0..NX {
+                    acc += y[j][i] * dx[i];
+                }
+                w[j] += acc;
+            }
+            Self::backward_sub(&self.l[k], &mut w);
+            for j in 0..NU {
+                w[j] = -w[j];
+                x[k * NU + j] = w[j];
+            }
+            let (a, b) = (&self.a[k], &self.b[k]);
+            let mut next = [T::ZERO; NX];
+            for i in 0..NX {
+                let mut acc = T::ZERO;
+                for j in 0..NX {
+                    acc += a[i][j] * dx[j];
+                }
+                for j in 0..NU {
+                    acc += b[i][j] * w[j];
+                }
+                next[i] = acc;
+            }
+            dx = next;
+        }
+    }
+}
