@@ -12,10 +12,12 @@
 #![warn(missing_docs)]
 
 pub mod attitude;
+pub mod flatness;
 pub mod params;
 pub mod rate_model;
 pub mod rate_sens;
 
+pub use flatness::{FlatRef, full_state_reference};
 pub use params::Vehicle;
 pub use rate_model::{NU, NX, RateModel, RateParams};
 pub use rate_sens::RateErk;

@@ -1,0 +1,594 @@
+//! The 3-D view: an orthographic projection, the box's back panes with grid, ticks and axis
+//! titles, and paths projected into it. The static figure and every animation frame use the same
+//! projection.
+//!
+//! All axes have the same scale (metres look the same in every direction) unless the box would
+//! be too thin: an axis whose range is shorter than half the longest is stretched to half the
+//! longest, so that a tall climb or a hover's tiny drift stay readable. Tick labels always give
+//! the true coordinates.
+
+use crate::Run;
+use crate::chart2d::{LegendEntry, Sample, Sizes, draw_legend, draw_title};
+use crate::error::{PlotError, draw_err};
+use crate::figures::run_label;
+use crate::log::LogData;
+use crate::options::PlotOptions;
+use crate::style::{Axis, FAMILY, GRID, INK, PANE, REF_BLUE, run_color};
+use plotters::coord::Shift;
+use plotters::element::DashedPathElement;
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+
+/// World-to-screen projection.
+#[derive(Clone, Debug)]
+pub(crate) struct View {
+    /// Unit vector pointing from the scene towards the viewer.
+    pub toward: [f64; 3],
+    right: [f64; 3],
+    up: [f64; 3],
+    center: [f64; 3],
+    /// Display stretch of each axis (1 = true scale).
+    stretch: [f64; 3],
+    scale: f64,
+    origin: (f64, f64),
+}
+
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+impl View {
+    fn oriented(az_deg: f64, el_deg: f64) -> Self {
+        let (az, el) = (az_deg.to_radians(), el_deg.to_radians());
+        Self {
+            toward: [el.cos() * az.cos(), el.cos() * az.sin(), el.sin()],
+            right: [-az.sin(), az.cos(), 0.0],
+            up: [-el.sin() * az.cos(), -el.sin() * az.sin(), el.cos()],
+            center: [0.0; 3],
+            stretch: [1.0; 3],
+            scale: 1.0,
+            origin: (0.0, 0.0),
+        }
+    }
+
+    /// Screen position in pixels (y down).
+    pub(crate) fn project_f(&self, p: [f64; 3]) -> (f64, f64) {
+        self.project_offset_f(p, [0.0; 3])
+    }
+
+    /// Screen position of the point `p` (stretched like the data) moved by `offset_m` in
+    /// display metres (not stretched): body axes keep their true shape.
+    pub(crate) fn project_offset_f(&self, p: [f64; 3], offset_m: [f64; 3]) -> (f64, f64) {
+        let d: [f64; 3] =
+            std::array::from_fn(|a| (p[a] - self.center[a]) * self.stretch[a] + offset_m[a]);
+        (
+            self.origin.0 + self.scale * dot(d, self.right),
+            self.origin.1 - self.scale * dot(d, self.up),
+        )
+    }
+
+    /// [`View::project_offset_f`] rounded to whole pixels.
+    pub(crate) fn project_offset(&self, p: [f64; 3], offset_m: [f64; 3]) -> (i32, i32) {
+        let (x, y) = self.project_offset_f(p, offset_m);
+        (x.round() as i32, y.round() as i32)
+    }
+
+    /// Screen position rounded to whole pixels.
+    pub(crate) fn project(&self, p: [f64; 3]) -> (i32, i32) {
+        let (x, y) = self.project_f(p);
+        (x.round() as i32, y.round() as i32)
+    }
+}
+
+/// The box around the data, its ticks, and the projection fitted into the plotting rectangle.
+#[derive(Clone, Debug)]
+pub(crate) struct Scene {
+    pub axes: [Axis; 3],
+    pub view: View,
+    /// Longest box side in display metres (the longest axis is never stretched).
+    pub extent_m: f64,
+}
+
+impl Scene {
+    /// Fits a box around the positions and references of `runs` and a view into
+    /// `rect = (left, top, right, bottom)` in pixels.
+    pub(crate) fn fit(runs: &[Run<'_>], opts: &PlotOptions, rect: (i32, i32, i32, i32)) -> Self {
+        let mut lo = [f64::INFINITY; 3];
+        let mut hi = [f64::NEG_INFINITY; 3];
+        for (_, log) in runs {
+            for a in 0..3 {
+                for v in log.pos[a].iter().chain(&log.pos_ref[a]) {
+                    if v.is_finite() {
+                        lo[a] = lo[a].min(*v);
+                        hi[a] = hi[a].max(*v);
+                    }
+                }
+            }
+        }
+        for a in 0..3 {
+            if lo[a] > hi[a] {
+                (lo[a], hi[a]) = (0.0, 1.0);
+            }
+        }
+        let axes: [Axis; 3] = std::array::from_fn(|a| {
+            let span = hi[a] - lo[a];
+            let (l, h) = if span < 0.2 {
+                let c = 0.5 * (lo[a] + hi[a]);
+                (c - 0.1, c + 0.1)
+            } else {
+                (lo[a] - 0.04 * span, hi[a] + 0.04 * span)
+            };
+            Axis::with_range(l, h, 5)
+        });
+        let spans: [f64; 3] = std::array::from_fn(|a| axes[a].hi - axes[a].lo);
+        let longest = spans.iter().copied().fold(0.0, f64::max);
+        let mut view = View::oriented(opts.view_azimuth_deg, opts.view_elevation_deg);
+        view.stretch = std::array::from_fn(|a| (0.5 * longest / spans[a]).max(1.0));
+        view.center = std::array::from_fn(|a| 0.5 * (axes[a].lo + axes[a].hi));
+        let extent_m = longest;
+        let (mut umin, mut umax, mut vmin, mut vmax) = (
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        );
+        for c in corners(&axes) {
+            let (u, v) = view.project_f(c);
+            umin = umin.min(u);
+            umax = umax.max(u);
+            vmin = vmin.min(v);
+            vmax = vmax.max(v);
+        }
+        let (w, h) = ((rect.2 - rect.0) as f64, (rect.3 - rect.1) as f64);
+        let scale = (w / (umax - umin).max(1e-9)).min(h / (vmax - vmin).max(1e-9));
+        view.scale = scale;
+        // Centre the projected box in the rectangle.
+        let (cu, cv) = (0.5 * (umin + umax), 0.5 * (vmin + vmax));
+        view.origin = (
+            0.5 * (rect.0 + rect.2) as f64 - scale * cu,
+            0.5 * (rect.1 + rect.3) as f64 - scale * cv,
+        );
+        Self {
+            axes,
+            view,
+            extent_m,
+        }
+    }
+
+    fn lo(&self) -> [f64; 3] {
+        [self.axes[0].lo, self.axes[1].lo, self.axes[2].lo]
+    }
+
+    fn hi(&self) -> [f64; 3] {
+        [self.axes[0].hi, self.axes[1].hi, self.axes[2].hi]
+    }
+
+    /// Coordinate of the back (hidden-side) face along axis `a`.
+    fn back(&self, a: usize) -> f64 {
+        if self.view.toward[a] >= 0.0 {
+            self.axes[a].lo
+        } else {
+            self.axes[a].hi
+        }
+    }
+
+    fn front(&self, a: usize) -> f64 {
+        if self.view.toward[a] >= 0.0 {
+            self.axes[a].hi
+        } else {
+            self.axes[a].lo
+        }
+    }
+}
+
+fn corners(axes: &[Axis; 3]) -> Vec<[f64; 3]> {
+    let mut out = Vec::with_capacity(8);
+    for x in [axes[0].lo, axes[0].hi] {
+        for y in [axes[1].lo, axes[1].hi] {
+            for z in [axes[2].lo, axes[2].hi] {
+                out.push([x, y, z]);
+            }
+        }
+    }
+    out
+}
+
+/// Margin around the projected box for tick labels and axis titles, in pixels.
+pub(crate) fn label_margin(sz: Sizes) -> i32 {
+    (3.6 * sz.tick + 2.0 * sz.desc) as i32
+}
+
+/// Draws the title, legend, panes, grid, ticks and axis titles; returns the fitted scene.
+pub(crate) fn draw_frame<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    runs: &[Run<'_>],
+    opts: &PlotOptions,
+    title: &str,
+    legend: &[LegendEntry],
+    sz: Sizes,
+) -> Result<Scene, PlotError> {
+    root.fill(&WHITE).map_err(draw_err)?;
+    let (w, h) = root.dim_in_pixel();
+    let mut top = draw_title(root, title, sz.title)?;
+    top += draw_legend(root, legend, top, sz.legend)?;
+    let m = label_margin(sz);
+    let rect = (m, top + m / 2, w as i32 - m, h as i32 - m);
+    let scene = Scene::fit(runs, opts, rect);
+    draw_box(root, &scene, sz)?;
+    Ok(scene)
+}
+
+/// A box edge carrying an axis: ticks along `axis` through `base` (whose `axis` coordinate is
+/// ignored), labels placed towards `outward` (a world direction away from the box).
+struct AxisEdge {
+    axis: usize,
+    base: [f64; 3],
+    outward: [f64; 3],
+    title: &'static str,
+}
+
+fn draw_box<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    s: &Scene,
+    sz: Sizes,
+) -> Result<(), PlotError> {
+    let (lo, hi) = (s.lo(), s.hi());
+    let v = &s.view;
+    let (xb, yb, zb) = (s.back(0), s.back(1), s.back(2));
+    let (xf, yf) = (s.front(0), s.front(1));
+    // Panes: the floor (z = zb) and the walls x = xb, y = yb.
+    let floor = [
+        [lo[0], lo[1], zb],
+        [hi[0], lo[1], zb],
+        [hi[0], hi[1], zb],
+        [lo[0], hi[1], zb],
+    ];
+    let wall_x = [
+        [xb, lo[1], lo[2]],
+        [xb, hi[1], lo[2]],
+        [xb, hi[1], hi[2]],
+        [xb, lo[1], hi[2]],
+    ];
+    let wall_y = [
+        [lo[0], yb, lo[2]],
+        [hi[0], yb, lo[2]],
+        [hi[0], yb, hi[2]],
+        [lo[0], yb, hi[2]],
+    ];
+    for pane in [&floor, &wall_x, &wall_y] {
+        let pts: Vec<(i32, i32)> = pane.iter().map(|p| v.project(*p)).collect();
+        root.draw(&Polygon::new(pts, PANE.filled()))
+            .map_err(draw_err)?;
+    }
+    let line = |a: [f64; 3], b: [f64; 3], c: RGBColor| {
+        root.draw(&PathElement::new(
+            vec![v.project(a), v.project(b)],
+            c.stroke_width(1),
+        ))
+        .map_err(draw_err)
+    };
+    // Grid lines on each pane at the ticks of its two axes.
+    for &x in &s.axes[0].ticks {
+        line([x, lo[1], zb], [x, hi[1], zb], GRID)?;
+        line([x, yb, lo[2]], [x, yb, hi[2]], GRID)?;
+    }
+    for &y in &s.axes[1].ticks {
+        line([lo[0], y, zb], [hi[0], y, zb], GRID)?;
+        line([xb, y, lo[2]], [xb, y, hi[2]], GRID)?;
+    }
+    for &z in &s.axes[2].ticks {
+        line([xb, lo[1], z], [xb, hi[1], z], GRID)?;
+        line([lo[0], yb, z], [hi[0], yb, z], GRID)?;
+    }
+    // Pane edges: the back corner edges.
+    let edge = RGBColor(150, 150, 150);
+    line([xb, yb, lo[2]], [xb, yb, hi[2]], edge)?;
+    line([xb, lo[1], zb], [xb, hi[1], zb], edge)?;
+    line([lo[0], yb, zb], [hi[0], yb, zb], edge)?;
+
+    // Axes with ticks: x along the front floor edge y = yf, y along x = xf, z on the vertical
+    // silhouette edge that lies to the right on screen.
+    let z_corner = {
+        let c1 = [xb, yf, zb];
+        let c2 = [xf, yb, zb];
+        if v.project_f(c1).0 > v.project_f(c2).0 {
+            (xb, yf)
+        } else {
+            (xf, yb)
+        }
+    };
+    let mut placed: Vec<(i32, i32, i32, i32)> = Vec::new();
+    let edges = [
+        AxisEdge {
+            axis: 0,
+            base: [lo[0], yf, zb],
+            outward: [0.0, yf - yb, 0.0],
+            title: "x (m)",
+        },
+        AxisEdge {
+            axis: 1,
+            base: [xf, lo[1], zb],
+            outward: [xf - xb, 0.0, 0.0],
+            title: "y (m)",
+        },
+        AxisEdge {
+            axis: 2,
+            base: [z_corner.0, z_corner.1, lo[2]],
+            outward: [
+                z_corner.0 - 0.5 * (lo[0] + hi[0]),
+                z_corner.1 - 0.5 * (lo[1] + hi[1]),
+                0.0,
+            ],
+            title: "z (m)",
+        },
+    ];
+    let tick_font = (FAMILY, sz.tick).into_font();
+    let desc_font = (FAMILY, sz.desc).into_font();
+    for edge in edges {
+        let (a, start, outward_world, desc) = (edge.axis, edge.base, edge.outward, edge.title);
+        let mut p0 = start;
+        p0[a] = s.axes[a].lo;
+        let mut p1 = start;
+        p1[a] = s.axes[a].hi;
+        line(p0, p1, INK)?;
+        // Outward screen direction: the projection of the world direction away from the box.
+        let o0 = v.project_f(start);
+        let tip = [
+            start[0] + outward_world[0],
+            start[1] + outward_world[1],
+            start[2] + outward_world[2],
+        ];
+        let o1 = v.project_f(tip);
+        let (mut dx, mut dy) = (o1.0 - o0.0, o1.1 - o0.1);
+        let n = (dx * dx + dy * dy).sqrt();
+        if n < 1e-9 {
+            (dx, dy) = (0.0, 1.0);
+        } else {
+            (dx, dy) = (dx / n, dy / n);
+        }
+        let tick_len = 0.35 * sz.tick;
+        let pad = 0.6 * sz.tick;
+        let mut max_extent: f64 = 0.0;
+        for &t in &s.axes[a].ticks {
+            let mut p = start;
+            p[a] = t;
+            let (x, y) = v.project_f(p);
+            root.draw(&PathElement::new(
+                vec![
+                    (x.round() as i32, y.round() as i32),
+                    (
+                        (x + dx * tick_len).round() as i32,
+                        (y + dy * tick_len).round() as i32,
+                    ),
+                ],
+                INK.stroke_width(1),
+            ))
+            .map_err(draw_err)?;
+            let label = s.axes[a].label(t);
+            let (tw, th) = root
+                .estimate_text_size(&label, &TextStyle::from(tick_font.clone()))
+                .map_err(draw_err)?;
+            let anchor = (x + dx * (tick_len + pad), y + dy * (tick_len + pad));
+            let r = text_rect(anchor, dx, dy, tw as f64, th as f64);
+            if placed.iter().any(|q| overlaps(*q, r, 3)) {
+                continue;
+            }
+            placed.push(r);
+            max_extent = max_extent.max(dx.abs() * tw as f64 + dy.abs() * th as f64);
+            let style = TextStyle::from(tick_font.clone())
+                .color(&INK)
+                .pos(anchor_pos(dx, dy));
+            root.draw(&Text::new(
+                label,
+                (anchor.0.round() as i32, anchor.1.round() as i32),
+                style,
+            ))
+            .map_err(draw_err)?;
+        }
+        // Axis title beyond the tick labels, at the edge's middle.
+        let mut mid = start;
+        mid[a] = 0.5 * (s.axes[a].lo + s.axes[a].hi);
+        let (x, y) = v.project_f(mid);
+        let off = tick_len + pad + max_extent + 0.7 * sz.desc;
+        let anchor = (x + dx * off, y + dy * off);
+        let (tw, th) = root
+            .estimate_text_size(desc, &TextStyle::from(desc_font.clone()))
+            .map_err(draw_err)?;
+        let mut r = text_rect(anchor, dx, dy, tw as f64, th as f64);
+        let mut anchor = anchor;
+        // Move the title further out while it would cover a tick label.
+        let mut tries = 0;
+        while placed.iter().any(|q| overlaps(*q, r, 3)) && tries < 40 {
+            anchor = (anchor.0 + dx * 2.0, anchor.1 + dy * 2.0);
+            r = text_rect(anchor, dx, dy, tw as f64, th as f64);
+            tries += 1;
+        }
+        placed.push(r);
+        let style = TextStyle::from(desc_font.clone())
+            .color(&INK)
+            .pos(anchor_pos(dx, dy));
+        root.draw(&Text::new(
+            desc.to_string(),
+            (anchor.0.round() as i32, anchor.1.round() as i32),
+            style,
+        ))
+        .map_err(draw_err)?;
+    }
+    Ok(())
+}
+
+/// Text anchor for a label placed in screen direction `(dx, dy)` from its point.
+fn anchor_pos(dx: f64, dy: f64) -> Pos {
+    let h = if dx < -0.38 {
+        HPos::Right
+    } else if dx > 0.38 {
+        HPos::Left
+    } else {
+        HPos::Center
+    };
+    let v = if dy > 0.38 {
+        VPos::Top
+    } else if dy < -0.38 {
+        VPos::Bottom
+    } else {
+        VPos::Center
+    };
+    Pos::new(h, v)
+}
+
+/// Pixel rectangle `(x0, y0, x1, y1)` of a `w` x `h` text anchored as [`anchor_pos`] says.
+fn text_rect(anchor: (f64, f64), dx: f64, dy: f64, w: f64, h: f64) -> (i32, i32, i32, i32) {
+    let x0 = if dx < -0.38 {
+        anchor.0 - w
+    } else if dx > 0.38 {
+        anchor.0
+    } else {
+        anchor.0 - 0.5 * w
+    };
+    let y0 = if dy > 0.38 {
+        anchor.1
+    } else if dy < -0.38 {
+        anchor.1 - h
+    } else {
+        anchor.1 - 0.5 * h
+    };
+    (
+        x0.floor() as i32,
+        y0.floor() as i32,
+        (x0 + w).ceil() as i32,
+        (y0 + h).ceil() as i32,
+    )
+}
+
+fn overlaps(a: (i32, i32, i32, i32), b: (i32, i32, i32, i32), pad: i32) -> bool {
+    a.0 - pad < b.2 && b.0 - pad < a.2 && a.1 - pad < b.3 && b.1 - pad < a.3
+}
+
+/// Draws the projected polyline through the finite points of `xyz` (index range `range`).
+pub(crate) fn draw_path<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    view: &View,
+    xyz: [&[f64]; 3],
+    range: std::ops::Range<usize>,
+    style: ShapeStyle,
+    dashed: bool,
+) -> Result<(), PlotError> {
+    let mut seg: Vec<(i32, i32)> = Vec::new();
+    let flush = |seg: &mut Vec<(i32, i32)>| -> Result<(), PlotError> {
+        if seg.len() >= 2 {
+            let pts = std::mem::take(seg);
+            if dashed {
+                root.draw(&DashedPathElement::new(pts, 9, 5, style))
+                    .map_err(draw_err)?;
+            } else {
+                root.draw(&PathElement::new(pts, style)).map_err(draw_err)?;
+            }
+        }
+        seg.clear();
+        Ok(())
+    };
+    for i in range {
+        let p = [xyz[0][i], xyz[1][i], xyz[2][i]];
+        if p.iter().all(|c| c.is_finite()) {
+            let q = view.project(p);
+            if seg.last() != Some(&q) {
+                seg.push(q);
+            }
+        } else {
+            flush(&mut seg)?;
+        }
+    }
+    flush(&mut seg)
+}
+
+/// True when the reference never moves (e.g. hover): it is then drawn as a ring, not a path.
+pub(crate) fn reference_is_point(log: &LogData) -> bool {
+    let Some(k) = first_finite([&log.pos_ref[0][..], &log.pos_ref[1], &log.pos_ref[2]]) else {
+        return true;
+    };
+    (0..log.len()).all(|i| {
+        (0..3).all(|a| {
+            let v = log.pos_ref[a][i];
+            !v.is_finite() || (v - log.pos_ref[a][k]).abs() < 1e-6
+        })
+    })
+}
+
+/// Legend entry of the reference: dashed, or a ring for a fixed point.
+pub(crate) fn reference_legend(log: &LogData) -> LegendEntry {
+    if reference_is_point(log) {
+        LegendEntry::new("reference (fixed point)", REF_BLUE, Sample::Ring)
+    } else {
+        LegendEntry::new("reference", REF_BLUE, Sample::Dashed)
+    }
+}
+
+/// Draws the reference of `log`: a dashed path, or a ring where it is a fixed point.
+pub(crate) fn draw_reference<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    view: &View,
+    log: &LogData,
+    sz: Sizes,
+) -> Result<(), PlotError> {
+    let r = [&log.pos_ref[0][..], &log.pos_ref[1], &log.pos_ref[2]];
+    if reference_is_point(log) {
+        if let Some(k) = first_finite(r) {
+            let c = view.project([r[0][k], r[1][k], r[2][k]]);
+            root.draw(&Circle::new(
+                c,
+                (0.4 * sz.legend) as i32,
+                REF_BLUE.stroke_width(2),
+            ))
+            .map_err(draw_err)?;
+        }
+        return Ok(());
+    }
+    draw_path(root, view, r, 0..log.len(), REF_BLUE.stroke_width(2), true)
+}
+
+/// First row whose position is finite.
+pub(crate) fn first_finite(xyz: [&[f64]; 3]) -> Option<usize> {
+    (0..xyz[0].len()).find(|&i| (0..3).all(|a| xyz[a][i].is_finite()))
+}
+
+/// Draws the whole static 3-D figure.
+pub(crate) fn draw_trajectory<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    runs: &[Run<'_>],
+    opts: &PlotOptions,
+    sz: Sizes,
+) -> Result<(), PlotError> {
+    let mut legend = vec![reference_legend(runs[0].1)];
+    for i in 0..runs.len() {
+        legend.push(LegendEntry::new(
+            run_label(runs, i),
+            run_color(i),
+            Sample::Solid,
+        ));
+    }
+    legend.push(LegendEntry::new("start", INK, Sample::Marker));
+    let title = opts.figure_title(crate::Figure::Trajectory3d.title());
+    let scene = draw_frame(root, runs, opts, &title, &legend, sz)?;
+    for (i, (_, log)) in runs.iter().enumerate() {
+        let p = [&log.pos[0][..], &log.pos[1], &log.pos[2]];
+        draw_path(
+            root,
+            &scene.view,
+            p,
+            0..log.len(),
+            run_color(i).stroke_width(2),
+            false,
+        )?;
+    }
+    // The reference dashed on top of the flown paths, so both show where they coincide.
+    draw_reference(root, &scene.view, runs[0].1, sz)?;
+    for (_, log) in runs {
+        let p = [&log.pos[0][..], &log.pos[1], &log.pos[2]];
+        if let Some(k) = first_finite(p) {
+            let c = scene.view.project([p[0][k], p[1][k], p[2][k]]);
+            root.draw(&Circle::new(c, (0.3 * sz.legend) as i32, INK.filled()))
+                .map_err(draw_err)?;
+        }
+    }
+    root.present().map_err(draw_err)
+}

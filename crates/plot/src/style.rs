@@ -1,0 +1,200 @@
+//! Fonts, colours, tick placement and tick labels shared by every figure.
+
+use crate::error::PlotError;
+use plotters::style::{FontStyle, RGBColor};
+use std::sync::OnceLock;
+
+/// Font family every figure uses. It is registered under the generic CSS name so that SVG
+/// viewers without DejaVu fall back to their own sans-serif face.
+pub(crate) const FAMILY: &str = "sans-serif";
+
+/// Registers the embedded DejaVu Sans (regular and bold) with plotters' text renderer, once.
+///
+/// DejaVu fonts are (c) Bitstream (Bitstream Vera licence) with DejaVu changes in the public
+/// domain: free to use and redistribute. They are embedded from the `dejavu` crate, so no system
+/// font is needed.
+pub(crate) fn ensure_fonts() -> Result<(), PlotError> {
+    static DONE: OnceLock<Result<(), String>> = OnceLock::new();
+    DONE.get_or_init(|| {
+        plotters::style::register_font(FAMILY, FontStyle::Normal, dejavu::sans::regular())
+            .map_err(|_| "embedded DejaVu Sans is not a valid font".to_string())?;
+        plotters::style::register_font(FAMILY, FontStyle::Bold, dejavu::sans::bold())
+            .map_err(|_| "embedded DejaVu Sans Bold is not a valid font".to_string())
+    })
+    .clone()
+    .map_err(PlotError::Draw)
+}
+
+/// Reference trajectories (matplotlib's tab:blue).
+pub(crate) const REF_BLUE: RGBColor = RGBColor(31, 119, 180);
+/// The flown path of the first run (tab:red).
+pub(crate) const FLOWN_RED: RGBColor = RGBColor(214, 39, 40);
+/// Bounds and medians.
+pub(crate) const BOUND_GREY: RGBColor = RGBColor(70, 70, 70);
+/// Grid lines.
+pub(crate) const GRID: RGBColor = RGBColor(222, 222, 222);
+/// Pane fill of the 3-D box.
+pub(crate) const PANE: RGBColor = RGBColor(244, 244, 246);
+/// Axis lines and text.
+pub(crate) const INK: RGBColor = RGBColor(30, 30, 30);
+/// Body x, y, z axes in the animation.
+pub(crate) const AXIS_RGB: [RGBColor; 3] = [
+    RGBColor(230, 0, 0),
+    RGBColor(0, 160, 0),
+    RGBColor(0, 60, 230),
+];
+
+/// Colour of run `i` when several runs are overlaid: red first, then other distinct hues.
+pub(crate) fn run_color(i: usize) -> RGBColor {
+    const P: [RGBColor; 6] = [
+        FLOWN_RED,
+        RGBColor(44, 160, 44),
+        RGBColor(255, 127, 14),
+        RGBColor(148, 103, 189),
+        RGBColor(140, 86, 75),
+        RGBColor(23, 190, 207),
+    ];
+    P[i % P.len()]
+}
+
+/// A "nice" step (1, 2, 2.5 or 5 times a power of ten) giving about `target` intervals on `span`
+/// (between roughly 0.7 and 1.5 times `target`).
+pub(crate) fn nice_step(span: f64, target: usize) -> f64 {
+    let span = if span.is_finite() && span > 0.0 {
+        span
+    } else {
+        1.0
+    };
+    let raw = span / target.max(1) as f64;
+    let mag = 10f64.powf(raw.log10().floor());
+    let f = raw / mag;
+    // The nearest of 1, 2, 2.5, 5, 10 (boundaries between neighbours).
+    let m = if f < 1.5 {
+        1.0
+    } else if f < 2.25 {
+        2.0
+    } else if f < 3.5 {
+        2.5
+    } else if f < 7.5 {
+        5.0
+    } else {
+        10.0
+    };
+    m * mag
+}
+
+/// Decimals needed to print multiples of `step` exactly.
+pub(crate) fn decimals(step: f64) -> usize {
+    for d in 0..10 {
+        let s = step * 10f64.powi(d as i32);
+        if (s - s.round()).abs() < 1e-6 * s.abs().max(1.0) {
+            return d;
+        }
+    }
+    10
+}
+
+/// Multiples of `step` in `[lo, hi]`.
+pub(crate) fn ticks(lo: f64, hi: f64, step: f64) -> Vec<f64> {
+    let first = (lo / step - 1e-9).ceil() as i64;
+    let last = (hi / step + 1e-9).floor() as i64;
+    (first..=last).map(|k| k as f64 * step).collect()
+}
+
+/// Formats a tick value with `dec` decimals, never as `-0`.
+pub(crate) fn fmt_tick(v: f64, dec: usize) -> String {
+    let s = format!("{v:.dec$}");
+    if s.starts_with('-') && s[1..].chars().all(|c| c == '0' || c == '.') {
+        s[1..].to_string()
+    } else {
+        s
+    }
+}
+
+/// An axis: its range and its ticks.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct Axis {
+    pub lo: f64,
+    pub hi: f64,
+    pub ticks: Vec<f64>,
+    pub dec: usize,
+}
+
+impl Axis {
+    /// An axis covering the finite values of `data` and `include`, padded by 5 % on each side,
+    /// at least `min_span` wide, with about `target` tick intervals.
+    pub(crate) fn fit<'a>(
+        data: impl IntoIterator<Item = &'a f64>,
+        include: &'a [f64],
+        min_span: f64,
+        target: usize,
+    ) -> Self {
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for v in data.into_iter().chain(include).filter(|v| v.is_finite()) {
+            lo = lo.min(*v);
+            hi = hi.max(*v);
+        }
+        if lo > hi {
+            (lo, hi) = (0.0, 1.0);
+        }
+        let span = hi - lo;
+        if span < min_span {
+            let c = 0.5 * (lo + hi);
+            lo = c - 0.5 * min_span;
+            hi = c + 0.5 * min_span;
+        } else {
+            lo -= 0.05 * span;
+            hi += 0.05 * span;
+        }
+        Self::with_range(lo, hi, target)
+    }
+
+    /// An axis over exactly `[lo, hi]` with about `target` tick intervals.
+    pub(crate) fn with_range(lo: f64, hi: f64, target: usize) -> Self {
+        let (lo, hi) = if hi > lo {
+            (lo, hi)
+        } else {
+            (lo - 0.5, lo + 0.5)
+        };
+        let step = nice_step(hi - lo, target);
+        Self {
+            lo,
+            hi,
+            ticks: ticks(lo, hi, step),
+            dec: decimals(step),
+        }
+    }
+
+    /// The tick label of `v`.
+    pub(crate) fn label(&self, v: f64) -> String {
+        fmt_tick(v, self.dec)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nice_steps_and_labels() {
+        assert_eq!(nice_step(1.0, 5), 0.2);
+        assert_eq!(nice_step(20.0, 10), 2.0);
+        assert_eq!(nice_step(0.12, 5), 0.025);
+        assert_eq!(decimals(0.025), 3);
+        assert_eq!(decimals(5.0), 0);
+        assert_eq!(fmt_tick(-0.0001, 2), "0.00");
+        assert_eq!(fmt_tick(-0.5, 1), "-0.5");
+        let a = Axis::with_range(-0.03, 1.03, 5);
+        assert_eq!(a.ticks.len(), 6);
+        assert_eq!(a.label(a.ticks[1]), "0.2");
+    }
+
+    #[test]
+    fn degenerate_data_gets_min_span() {
+        let a = Axis::fit(&[1.0, 1.0], &[], 0.1, 5);
+        assert!((a.hi - a.lo - 0.1).abs() < 1e-12);
+        assert!(a.ticks.len() >= 3);
+        let e = Axis::fit(&[f64::NAN], &[], 0.1, 5);
+        assert!(e.lo < e.hi);
+    }
+}
