@@ -72,5 +72,8 @@ pub use model::Model;
 pub use ocp::{LsqCost, Ocp};
 pub use qp::{IpmSettings, QpInfo, QpStatus};
 pub use real::{Real, Scalar};
-pub use rti::{CondensedQp, QpMethod, RtiSolver, SolveInfo, SolverSettings, WarmStart, buffer_len, buffer_len_for};
+pub use rti::{
+    CondensedQp, QpMethod, RtiSolver, SolveInfo, SolverSettings, WarmStart, buffer_len,
+    buffer_len_for,
+};
 pub use status::{Error, Status};

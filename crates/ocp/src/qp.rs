@@ -199,7 +199,17 @@ impl<'a, T> IpmVectors<'a, T> {
         let (dz_aff, r) = r.split_at_mut(n);
         let (rd, r) = r.split_at_mut(n);
         let (diag, _) = r.split_at_mut(n);
-        Ok(Self { z, lam, nu, s, t, dz, dz_aff, rd, diag })
+        Ok(Self {
+            z,
+            lam,
+            nu,
+            s,
+            t,
+            dz,
+            dz_aff,
+            rd,
+            diag,
+        })
     }
 }
 
@@ -332,7 +342,12 @@ pub fn solve_box_qp<T: Real>(
         }
         g_max = g_max.max(gi.abs());
     }
-    let mut sys = DenseKkt { n, h: qp.h, g: qp.g, l: &mut *w.l };
+    let mut sys = DenseKkt {
+        n,
+        h: qp.h,
+        g: qp.g,
+        l: &mut *w.l,
+    };
     let mut v = IpmVectors {
         z: &mut *w.z,
         lam: &mut *w.lam,
@@ -344,7 +359,15 @@ pub fn solve_box_qp<T: Real>(
         rd: &mut *w.rd,
         diag: &mut *w.diag,
     };
-    solve_box_ipm(&mut sys, qp.lb, qp.ub, T::ONE + g_max, &mut v, settings, warm)
+    solve_box_ipm(
+        &mut sys,
+        qp.lb,
+        qp.ub,
+        T::ONE + g_max,
+        &mut v,
+        settings,
+        warm,
+    )
 }
 
 /// The interior-point method on any [`KktSystem`] (see [`solve_box_qp`] for the stopping test);

@@ -124,7 +124,11 @@ impl<T: Real, const NX: usize, const NU: usize> KktSystem<T> for RiccatiKkt<'_, 
             let zk = &z[k * NU..(k + 1) * NU];
             let (a, b, dx) = (&self.a[k], &self.b[k], &self.dx[k]);
             for j in 0..NU {
-                let mut acc = if self.g.is_empty() { T::ZERO } else { self.g[k * NU + j] };
+                let mut acc = if self.g.is_empty() {
+                    T::ZERO
+                } else {
+                    self.g[k * NU + j]
+                };
                 for i in 0..NX {
                     acc += self.s[j][i] * dx[i] + b[i][j] * lam[i];
                 }

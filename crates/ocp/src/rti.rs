@@ -20,9 +20,11 @@ use crate::integrator::Integrator;
 use crate::linalg::packed_len;
 use crate::model::Model;
 use crate::ocp::Ocp;
-use crate::qp::{DenseKkt, IpmSettings, IpmVectors, KktSystem, QpStatus, ipm_vectors_len, solve_box_ipm};
-use crate::riccati::{RiccatiKkt, riccati_len};
+use crate::qp::{
+    DenseKkt, IpmSettings, IpmVectors, KktSystem, QpStatus, ipm_vectors_len, solve_box_ipm,
+};
 use crate::real::Real;
+use crate::riccati::{RiccatiKkt, riccati_len};
 use crate::status::{Error, Status};
 
 /// How the iterate is initialised at each new control instant.
@@ -223,7 +225,11 @@ fn take_rows<'a, T, const C: usize>(buf: &mut &'a mut [T], rows: usize) -> &'a m
     take(buf, rows * C).as_chunks_mut::<C>().0
 }
 
-fn views<T, const NX: usize, const NU: usize>(n: usize, method: QpMethod, buf: &mut [T]) -> Views<'_, T, NX, NU> {
+fn views<T, const NX: usize, const NU: usize>(
+    n: usize,
+    method: QpMethod,
+    buf: &mut [T],
+) -> Views<'_, T, NX, NU> {
     let nv = n * NU;
     let mut r = buf;
     let x = take_rows::<T, NX>(&mut r, n + 1);
@@ -455,7 +461,9 @@ where
     /// [`Self::prepare`]. Does not change the iterate.
     pub fn condensed_qp(&mut self, x0: &[T; NX]) -> Result<CondensedQp<'_, T>, Error> {
         if self.method != QpMethod::Condensed {
-            return Err(Error::InvalidSettings("condensed_qp: needs qp_method = Condensed"));
+            return Err(Error::InvalidSettings(
+                "condensed_qp: needs qp_method = Condensed",
+            ));
         }
         if !self.prepared {
             return Err(Error::NotPrepared);
@@ -468,7 +476,13 @@ where
         let nv = n * NU;
         let v = views::<T, NX, NU>(n, self.method, self.buf.as_mut());
         let (h, _) = v.qp.split_at(packed_len(nv));
-        Ok(CondensedQp { n: nv, h, g: v.g, lb: v.lb, ub: v.ub })
+        Ok(CondensedQp {
+            n: nv,
+            h,
+            g: v.g,
+            lb: v.lb,
+            ub: v.ub,
+        })
     }
 
     /// RTI preparation phase, run before the next measurement arrives: (shift,) integrate with
@@ -611,14 +625,38 @@ where
         }
         let ok = match self.method {
             QpMethod::Riccati => {
-                let mut sys = riccati_kkt(v.qp, v.a, v.b, &self.q_dt, &self.s_dt, &self.r_dt, &self.ocp.cost.q_n, &[]);
+                let mut sys = riccati_kkt(
+                    v.qp,
+                    v.a,
+                    v.b,
+                    &self.q_dt,
+                    &self.s_dt,
+                    &self.r_dt,
+                    &self.ocp.cost.q_n,
+                    &[],
+                );
                 sys.factor(&[])
             }
             _ => {
                 let nv = n * NU;
                 let (h, l) = v.qp.split_at_mut(packed_len(nv));
-                condense_hessian::<T, NX, NU>(n, v.a, v.b, &self.q_dt, &self.s_dt, &self.r_dt, &self.ocp.cost.q_n, h);
-                DenseKkt { n: nv, h, g: &[], l }.factor(&[])
+                condense_hessian::<T, NX, NU>(
+                    n,
+                    v.a,
+                    v.b,
+                    &self.q_dt,
+                    &self.s_dt,
+                    &self.r_dt,
+                    &self.ocp.cost.q_n,
+                    h,
+                );
+                DenseKkt {
+                    n: nv,
+                    h,
+                    g: &[],
+                    l,
+                }
+                .factor(&[])
             }
         };
         if !ok {
@@ -750,7 +788,12 @@ where
             )),
             _ => {
                 let (h, l) = v.qp.split_at_mut(packed_len(nv));
-                AnyKkt::Dense(DenseKkt { n: nv, h, g: v.g, l })
+                AnyKkt::Dense(DenseKkt {
+                    n: nv,
+                    h,
+                    g: v.g,
+                    l,
+                })
             }
         };
         // Unconstrained minimiser -H^{-1} g with the factor from the preparation phase.
@@ -770,8 +813,20 @@ where
             }
             (Status::Converged, 0, r)
         } else {
-            let info = solve_box_ipm(&mut sys, v.lb, v.ub, T::ONE + g_max, &mut w, &self.settings.qp, true)?;
-            let st = if info.status == QpStatus::Solved { Status::Converged } else { Status::QpNotConverged };
+            let info = solve_box_ipm(
+                &mut sys,
+                v.lb,
+                v.ub,
+                T::ONE + g_max,
+                &mut w,
+                &self.settings.qp,
+                true,
+            )?;
+            let st = if info.status == QpStatus::Solved {
+                Status::Converged
+            } else {
+                Status::QpNotConverged
+            };
             (st, info.iterations, info.kkt)
         };
         // Expand and update.
@@ -859,11 +914,31 @@ fn riccati_kkt<'a, T: Real, const NX: usize, const NU: usize>(
 ) -> RiccatiKkt<'a, T, NX, NU> {
     let n = a.len();
     let mut rest = region;
-    let y = take(&mut rest, n * NU * NX).as_chunks_mut::<NX>().0.as_chunks_mut::<NU>().0;
-    let l = take(&mut rest, n * NU * NU).as_chunks_mut::<NU>().0.as_chunks_mut::<NU>().0;
+    let y = take(&mut rest, n * NU * NX)
+        .as_chunks_mut::<NX>()
+        .0
+        .as_chunks_mut::<NU>()
+        .0;
+    let l = take(&mut rest, n * NU * NU)
+        .as_chunks_mut::<NU>()
+        .0
+        .as_chunks_mut::<NU>()
+        .0;
     let v = take_rows::<T, NU>(&mut rest, n);
     let dx = take_rows::<T, NX>(&mut rest, n + 1);
-    RiccatiKkt { a, b, q, s, r, q_n, g, y, l, v, dx }
+    RiccatiKkt {
+        a,
+        b,
+        q,
+        s,
+        r,
+        q_n,
+        g,
+        y,
+        l,
+        v,
+        dx,
+    }
 }
 
 #[inline(always)]

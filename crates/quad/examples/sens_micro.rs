@@ -10,14 +10,36 @@ fn main() {
     let fast = RateErk::<f64>::with_stages(4, 3).unwrap();
     let generic = AnyErk::<f64>::with_stages(4, 3).unwrap();
     let t = std::time::Instant::now();
-    let reps: usize = std::env::var("REPS").ok().and_then(|v| v.parse().ok()).unwrap_or(200_000);
+    let reps: usize = std::env::var("REPS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(200_000);
     for _ in 0..reps {
         if which == "fast" {
-            black_box(fast.simulate_sens(&RateModel, &p, black_box(&x), black_box(&u), 0.1, &mut a, &mut b));
+            black_box(fast.simulate_sens(
+                &RateModel,
+                &p,
+                black_box(&x),
+                black_box(&u),
+                0.1,
+                &mut a,
+                &mut b,
+            ));
         } else {
-            black_box(generic.simulate_sens(&RateModel, &p, black_box(&x), black_box(&u), 0.1, &mut a, &mut b));
+            black_box(generic.simulate_sens(
+                &RateModel,
+                &p,
+                black_box(&x),
+                black_box(&u),
+                0.1,
+                &mut a,
+                &mut b,
+            ));
         }
         black_box(&a);
     }
-    println!("{which}: {:.3} us", t.elapsed().as_secs_f64() * 1e6 / reps as f64);
+    println!(
+        "{which}: {:.3} us",
+        t.elapsed().as_secs_f64() * 1e6 / reps as f64
+    );
 }

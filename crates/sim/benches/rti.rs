@@ -102,8 +102,22 @@ fn bench(c: &mut Criterion) {
         let mut vs = vec![[0.0; NU]; n];
         let mut dxs = vec![[0.0; NX]; n + 1];
         let g = vec![0.1; n * NU];
-        let mut kkt = RiccatiKkt { a: &a, b: &b, q: &q, s: &s, r: &r, q_n: &q, g: &g, y: &mut ys, l: &mut ls, v: &mut vs, dx: &mut dxs };
-        c.bench_function(&format!("riccati_factor_n{n}"), |bn| bn.iter(|| kkt.factor(black_box(&[]))));
+        let mut kkt = RiccatiKkt {
+            a: &a,
+            b: &b,
+            q: &q,
+            s: &s,
+            r: &r,
+            q_n: &q,
+            g: &g,
+            y: &mut ys,
+            l: &mut ls,
+            v: &mut vs,
+            dx: &mut dxs,
+        };
+        c.bench_function(&format!("riccati_factor_n{n}"), |bn| {
+            bn.iter(|| kkt.factor(black_box(&[])))
+        });
         let x0 = vec![0.3; n * NU];
         let mut x = x0.clone();
         c.bench_function(&format!("riccati_solve_n{n}"), |bn| {

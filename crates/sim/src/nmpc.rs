@@ -2,7 +2,10 @@
 
 use crate::controller::{Command, Controller, StepStats};
 use crate::plant::State;
-use nanompc_ocp::{AnyErk, Error, Integrator, IpmSettings, LsqCost, Model, Ocp, QpMethod, RtiSolver, SolverSettings, WarmStart};
+use nanompc_ocp::{
+    AnyErk, Error, Integrator, IpmSettings, LsqCost, Model, Ocp, QpMethod, RtiSolver,
+    SolverSettings, WarmStart,
+};
 use nanompc_quad::{NU, NX, RateErk, RateModel, RateParams, Vehicle};
 use nanompc_traj::Trajectory;
 use std::time::Instant;
@@ -70,7 +73,14 @@ pub enum RateIntegrator {
 }
 
 impl Integrator<f64, RateModel, NX, NU> for RateIntegrator {
-    fn simulate(&self, m: &RateModel, p: &<RateModel as Model<f64, NX, NU>>::Param, x: &[f64; NX], u: &[f64; NU], h: f64) -> [f64; NX] {
+    fn simulate(
+        &self,
+        m: &RateModel,
+        p: &<RateModel as Model<f64, NX, NU>>::Param,
+        x: &[f64; NX],
+        u: &[f64; NU],
+        h: f64,
+    ) -> [f64; NX] {
         match self {
             RateIntegrator::Structured(i) => i.simulate(m, p, x, u, h),
             RateIntegrator::Dual(i) => i.simulate(m, p, x, u, h),
@@ -134,10 +144,12 @@ impl NmpcController {
         let v = &config.vehicle;
         let bad = Error::InvalidSettings("integrator: stages 1..=4 and steps >= 1");
         let integrator = match config.sensitivities {
-            Sensitivities::Structured => {
-                RateIntegrator::Structured(RateErk::with_stages(config.rk_stages, config.rk_steps).ok_or(bad)?)
-            }
-            Sensitivities::Dual => RateIntegrator::Dual(AnyErk::with_stages(config.rk_stages, config.rk_steps).ok_or(bad)?),
+            Sensitivities::Structured => RateIntegrator::Structured(
+                RateErk::with_stages(config.rk_stages, config.rk_steps).ok_or(bad)?,
+            ),
+            Sensitivities::Dual => RateIntegrator::Dual(
+                AnyErk::with_stages(config.rk_stages, config.rk_steps).ok_or(bad)?,
+            ),
         };
         let mut w_x = [0.0; NX];
         let mut w_u = [0.0; NU];
@@ -161,7 +173,8 @@ impl NmpcController {
             qp_method: config.qp_method,
             ..SolverSettings::default()
         };
-        let buf = vec![0.0; nanompc_ocp::buffer_len_for(NX, NU, config.horizon.max(1), config.qp_method)];
+        let buf =
+            vec![0.0; nanompc_ocp::buffer_len_for(NX, NU, config.horizon.max(1), config.qp_method)];
         let solver = RtiSolver::new(RateModel, integrator, RateParams::of(v), ocp, settings, buf)?;
         Ok(Self {
             solver,

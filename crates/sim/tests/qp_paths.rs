@@ -12,7 +12,9 @@ use nanompc_sim::nmpc::{NmpcConfig, NmpcController};
 use nanompc_sim::{RatePlant, RunConfig, Scenario, run};
 
 fn lcg(seed: &mut u64) -> f64 {
-    *seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+    *seed = seed
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
     ((*seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
 }
 
@@ -31,27 +33,65 @@ fn riccati_operations_equal_the_dense_condensed_ones() {
             *v = 0.5 * lcg(&mut seed);
         }
         x[3] += 1.0;
-        let u = [0.27 + 0.1 * lcg(&mut seed), lcg(&mut seed), lcg(&mut seed), lcg(&mut seed)];
+        let u = [
+            0.27 + 0.1 * lcg(&mut seed),
+            lcg(&mut seed),
+            lcg(&mut seed),
+            lcg(&mut seed),
+        ];
         rk.simulate_sens(&RateModel, &p, &x, &u, 1.0 / n as f64, &mut a[k], &mut b[k]);
     }
     let dt = 1.0 / n as f64;
     let diag = |w: &[f64]| -> Vec<Vec<f64>> {
-        (0..w.len()).map(|i| (0..w.len()).map(|j| if i == j { w[i] } else { 0.0 }).collect()).collect()
+        (0..w.len())
+            .map(|i| {
+                (0..w.len())
+                    .map(|j| if i == j { w[i] } else { 0.0 })
+                    .collect()
+            })
+            .collect()
     };
     let wq = [100.0, 100.0, 100.0, 1.0, 1.0, 1.0, 1.0, 10.0, 10.0, 10.0];
-    let q: [[f64; NX]; NX] = core::array::from_fn(|i| core::array::from_fn(|j| diag(&wq)[i][j] * dt));
+    let q: [[f64; NX]; NX] =
+        core::array::from_fn(|i| core::array::from_fn(|j| diag(&wq)[i][j] * dt));
     let q_n: [[f64; NX]; NX] = core::array::from_fn(|i| core::array::from_fn(|j| diag(&wq)[i][j]));
     // A non-zero cross term exercises S in both paths.
-    let s: [[f64; NX]; NU] = core::array::from_fn(|i| core::array::from_fn(|j| if j == 7 + i % 3 { 0.3 * dt } else { 0.0 }));
-    let r: [[f64; NU]; NU] = core::array::from_fn(|i| core::array::from_fn(|j| if i == j { [10.0, 0.1, 0.1, 0.1][i] * dt } else { 0.0 }));
+    let s: [[f64; NX]; NU] = core::array::from_fn(|i| {
+        core::array::from_fn(|j| if j == 7 + i % 3 { 0.3 * dt } else { 0.0 })
+    });
+    let r: [[f64; NU]; NU] = core::array::from_fn(|i| {
+        core::array::from_fn(|j| {
+            if i == j {
+                [10.0, 0.1, 0.1, 0.1][i] * dt
+            } else {
+                0.0
+            }
+        })
+    });
     let nv = n * NU;
     let mut h = vec![0.0; packed_len(nv)];
     nanompc_ocp::condensing::condense_hessian::<f64, NX, NU>(n, &a, &b, &q, &s, &r, &q_n, &mut h);
     let g: Vec<f64> = (0..nv).map(|_| lcg(&mut seed)).collect();
     let d: Vec<f64> = (0..nv).map(|_| 2.0 * (1.0 + lcg(&mut seed))).collect();
-    let (mut ys, mut ls, mut vs, mut dxs) =
-        (vec![[[0.0; NX]; NU]; n], vec![[[0.0; NU]; NU]; n], vec![[0.0; NU]; n], vec![[0.0; NX]; n + 1]);
-    let mut ric = RiccatiKkt { a: &a, b: &b, q: &q, s: &s, r: &r, q_n: &q_n, g: &g, y: &mut ys, l: &mut ls, v: &mut vs, dx: &mut dxs };
+    let (mut ys, mut ls, mut vs, mut dxs) = (
+        vec![[[0.0; NX]; NU]; n],
+        vec![[[0.0; NU]; NU]; n],
+        vec![[0.0; NU]; n],
+        vec![[0.0; NX]; n + 1],
+    );
+    let mut ric = RiccatiKkt {
+        a: &a,
+        b: &b,
+        q: &q,
+        s: &s,
+        r: &r,
+        q_n: &q_n,
+        g: &g,
+        y: &mut ys,
+        l: &mut ls,
+        v: &mut vs,
+        dx: &mut dxs,
+    };
     let z: Vec<f64> = (0..nv).map(|_| lcg(&mut seed)).collect();
     // grad: H z + g.
     let mut gd = vec![0.0; nv];
@@ -64,7 +104,12 @@ fn riccati_operations_equal_the_dense_condensed_ones() {
     let scale = gd.iter().fold(1.0f64, |m, v| m.max(v.abs()));
     for i in 0..nv {
         // Two summation orders of the same products: agreement to ~1e-13 relative.
-        assert!((gd[i] - gr[i]).abs() <= 1e-12 * scale, "grad[{i}]: {} vs {}", gd[i], gr[i]);
+        assert!(
+            (gd[i] - gr[i]).abs() <= 1e-12 * scale,
+            "grad[{i}]: {} vs {}",
+            gd[i],
+            gr[i]
+        );
     }
     // factor + solve, with and without a diagonal shift.
     for shift in [&[][..], &d[..]] {
@@ -78,7 +123,13 @@ fn riccati_operations_equal_the_dense_condensed_ones() {
         let scale = xd.iter().fold(1.0f64, |m, v| m.max(v.abs()));
         for i in 0..nv {
             // cond(H) here is ~1e4; both are backward stable: 1e-9 relative is ample.
-            assert!((xd[i] - xr[i]).abs() <= 1e-9 * scale, "solve[{i}] (shift {}): {} vs {}", !shift.is_empty(), xd[i], xr[i]);
+            assert!(
+                (xd[i] - xr[i]).abs() <= 1e-9 * scale,
+                "solve[{i}] (shift {}): {} vs {}",
+                !shift.is_empty(),
+                xd[i],
+                xr[i]
+            );
         }
     }
 }
@@ -89,22 +140,42 @@ fn fly(method: QpMethod, n: usize, scenario: Scenario) -> (Metrics, Vec<&'static
     let mut ctl = NmpcController::new(cfg.clone()).unwrap();
     assert_eq!(ctl.solver().qp_method(), method);
     let mut plant = RatePlant::new(&cfg.vehicle, scenario.initial, 10);
-    let r = run(&mut ctl, &mut plant, &scenario, &RunConfig { duration_s: None });
-    (Metrics::of(&r), r.rows.iter().map(|row| row.stats.status).collect())
+    let r = run(
+        &mut ctl,
+        &mut plant,
+        &scenario,
+        &RunConfig { duration_s: None },
+    );
+    (
+        Metrics::of(&r),
+        r.rows.iter().map(|row| row.stats.status).collect(),
+    )
 }
 
 #[test]
 fn both_paths_fly_the_reference_problem_identically() {
-    for (n, sc) in [(10, Scenario::helix()), (10, Scenario::hover()), (20, Scenario::helix())] {
+    for (n, sc) in [
+        (10, Scenario::helix()),
+        (10, Scenario::hover()),
+        (20, Scenario::helix()),
+    ] {
         let name = sc.name.clone();
         let (mc, sc_) = fly(QpMethod::Condensed, n, sc);
         let (mr, sr) = fly(QpMethod::Riccati, n, Scenario::by_name(&name).unwrap());
         assert_eq!(sc_, sr, "{name} N={n}: statuses differ");
         // The QP tolerance is 1e-8 and both solve the same QP: the closed loops agree far below
         // the millimetre.
-        assert!((mc.rmse_pos_m - mr.rmse_pos_m).abs() < 1e-7, "{name} N={n}: {} vs {}", mc.rmse_pos_m, mr.rmse_pos_m);
+        assert!(
+            (mc.rmse_pos_m - mr.rmse_pos_m).abs() < 1e-7,
+            "{name} N={n}: {} vs {}",
+            mc.rmse_pos_m,
+            mr.rmse_pos_m
+        );
         assert!((mc.max_pos_err_m - mr.max_pos_err_m).abs() < 1e-7);
         assert_eq!(mc.failures + mr.failures, 0);
-        assert_eq!(mc.qp_iters_max, mr.qp_iters_max, "{name} N={n}: IPM iteration counts differ");
+        assert_eq!(
+            mc.qp_iters_max, mr.qp_iters_max,
+            "{name} N={n}: IPM iteration counts differ"
+        );
     }
 }
