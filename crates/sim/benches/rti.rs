@@ -3,6 +3,7 @@
 //! `cargo bench -p nanompc-sim --bench rti`
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use nanompc_ocp::QpMethod;
 use nanompc_ocp::condensing::condense_hessian;
 use nanompc_ocp::linalg::{cholesky_packed, packed_len};
 use nanompc_ocp::qp::KktSystem;
@@ -10,8 +11,7 @@ use nanompc_ocp::riccati::RiccatiKkt;
 use nanompc_ocp::{Erk, Integrator};
 use nanompc_quad::{NU, NX, RateModel, RateParams, Vehicle};
 use nanompc_sim::nmpc::{NmpcConfig, NmpcController};
-use nanompc_sim::{Controller, State};
-use nanompc_traj::Helix;
+use nanompc_sim::{Controller, Plant, RatePlant, Scenario};
 use std::hint::black_box;
 
 type AMat = [[f64; NX]; NX];
@@ -127,16 +127,122 @@ fn bench(c: &mut Criterion) {
             })
         });
     }
-    for n in [10usize, 20, 50] {
-        c.bench_function(&format!("rti_step_helix_n{n}"), |bn| {
-            let mut ctl = NmpcController::new(NmpcConfig::reference(n)).unwrap();
-            let st = State::at_rest([1.0, 0.0, 1.0]);
-            let mut t = 0.0;
-            bn.iter(|| {
-                t += 0.001;
-                ctl.step(t, black_box(&st), &Helix::REFERENCE)
-            })
-        });
+    // The f32 solver (what the microcontroller runs), same closed loop, f64 plant.
+    for method in [QpMethod::Condensed, QpMethod::Riccati] {
+        c.bench_function(
+            &format!("rti_closed_loop_helix_n10_f32_{}", method.name()),
+            |bn| {
+                use nanompc_ocp::{LsqCost, Ocp, RtiSolver, SolverSettings};
+                let v = Vehicle::REFERENCE;
+                let w = nanompc_sim::nmpc::W_REFERENCE.map(|x| x as f32);
+                let mut wx = [0.0f32; NX];
+                wx.copy_from_slice(&w[..NX]);
+                let r = v.rate_max_rad_s as f32;
+                let ocp = Ocp {
+                    n: 10,
+                    tf: 1.0f32,
+                    cost: LsqCost::diagonal(wx, [w[10], w[11], w[12], w[13]], wx),
+                    u_min: [0.0, -r, -r, -r],
+                    u_max: [0.6, r, r, r],
+                };
+                let settings = SolverSettings {
+                    qp_method: method,
+                    ..SolverSettings::default()
+                };
+                let buf = vec![0.0f32; nanompc_ocp::buffer_len_for(NX, NU, 10, method)];
+                let integ = nanompc_quad::RateErk::<f32>::with_stages(4, 3).unwrap();
+                let mut s = RtiSolver::<f32, _, _, _, NX, NU>::new(
+                    RateModel,
+                    integ,
+                    RateParams::of(&v),
+                    ocp,
+                    settings,
+                    buf,
+                )
+                .unwrap();
+                let scenario = Scenario::helix();
+                let mut plant = RatePlant::new(&v, scenario.initial, 10);
+                let hover = (v.hover_thrust_n()) as f32;
+                s.initialize(
+                    &plant.state().rate_state().map(|x| x as f32),
+                    &[hover, 0.0, 0.0, 0.0],
+                );
+                let mut k = 0usize;
+                bn.iter(|| {
+                    if k == 200 {
+                        plant = RatePlant::new(&v, scenario.initial, 10);
+                        s.initialize(
+                            &plant.state().rate_state().map(|x| x as f32),
+                            &[hover, 0.0, 0.0, 0.0],
+                        );
+                        k = 0;
+                    }
+                    let t = k as f64 * 0.1;
+                    let xr = |t: f64| {
+                        let p = scenario.reference.sample(t);
+                        [
+                            p.pos[0], p.pos[1], p.pos[2], 1.0, 0.0, 0.0, 0.0, p.vel[0], p.vel[1],
+                            p.vel[2],
+                        ]
+                        .map(|x| x as f32)
+                    };
+                    for j in 0..10 {
+                        let _ =
+                            s.set_reference(j, &xr(t + j as f64 * 0.1), &[hover, 0.0, 0.0, 0.0]);
+                    }
+                    s.set_terminal_reference(&xr(t + 1.0));
+                    let x = plant.state().rate_state().map(|x| x as f32);
+                    let _ = s.prepare().and_then(|_| s.feedback(black_box(&x)));
+                    let u = s.command();
+                    plant.advance(
+                        &nanompc_sim::Command {
+                            thrust_n: u[0] as f64,
+                            rates_rad_s: [u[1] as f64, u[2] as f64, u[3] as f64],
+                        },
+                        0.1,
+                    );
+                    k += 1;
+                })
+            },
+        );
+    }
+    // One closed-loop RTI step of the reference helix (controller + plant period), per horizon
+    // and QP method; the loop restarts every 20 s of simulated time so every sample is a typical
+    // step of the benchmark.
+    for n in [10usize, 20, 50, 100] {
+        for method in [QpMethod::Condensed, QpMethod::Riccati] {
+            if n >= 50 && method == QpMethod::Condensed {
+                continue;
+            }
+            let mut cfg = NmpcConfig::reference(n);
+            cfg.qp_method = method;
+            c.bench_function(
+                &format!("rti_closed_loop_helix_n{n}_{}", method.name()),
+                |bn| {
+                    let scenario = Scenario::helix();
+                    let mut ctl = NmpcController::new(cfg.clone()).unwrap();
+                    let mut plant = RatePlant::new(&cfg.vehicle, scenario.initial, 10);
+                    let mut k = 0usize;
+                    let steps = (20.0 / cfg.dt()).round() as usize;
+                    bn.iter(|| {
+                        if k == steps {
+                            ctl = NmpcController::new(cfg.clone()).unwrap();
+                            plant = RatePlant::new(&cfg.vehicle, scenario.initial, 10);
+                            k = 0;
+                        }
+                        let st = plant.state();
+                        let (cmd, stats) = ctl.step(
+                            k as f64 * cfg.dt(),
+                            black_box(&st),
+                            scenario.reference.as_ref(),
+                        );
+                        plant.advance(&cmd, cfg.dt());
+                        k += 1;
+                        stats
+                    })
+                },
+            );
+        }
     }
 }
 
