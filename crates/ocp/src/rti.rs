@@ -487,6 +487,7 @@ where
 
     /// RTI preparation phase, run before the next measurement arrives: (shift,) integrate with
     /// sensitivities, condense the Hessian and factorise it.
+    #[inline(never)]
     pub fn prepare(&mut self) -> Result<(), Error> {
         if self.fresh_solution && self.settings.warm_start == WarmStart::Shift {
             let v = views::<T, NX, NU>(self.ocp.n, self.method, self.buf.as_mut());
@@ -505,6 +506,7 @@ where
 
     /// RTI feedback phase: with the measured state `x0`, solve the QP, update the iterate and
     /// return what happened; the input to apply is [`Self::command`].
+    #[inline(never)]
     pub fn feedback(&mut self, x0: &[T; NX]) -> Result<SolveInfo<T>, Error> {
         if x0.iter().any(|v| !v.is_finite()) {
             self.fail();

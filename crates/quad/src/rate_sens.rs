@@ -141,6 +141,63 @@ fn eval<T: Real>(
     fs[9][4] += (T::ONE - (qx * qx + qy * qy) * two) * inv_m;
 }
 
+/// [`eval`] returning the derivatives by value.
+#[inline(always)]
+fn eval_val<T: Real>(
+    x: &[T; NX],
+    s: &[[T; NC]; NX],
+    u: &[T; NU],
+    p: &RateParams<T>,
+) -> ([T; NX], [[T; NC]; NX]) {
+    let mut f = [T::ZERO; NX];
+    let mut fs = [[T::ZERO; NC]; NX];
+    eval(x, s, u, p, &mut f, &mut fs);
+    (f, fs)
+}
+
+/// `x + h k` and `S + h K` in one pass.
+#[inline(always)]
+fn axpy_state<T: Real>(
+    x: &[T; NX],
+    s: &[[T; NC]; NX],
+    h: T,
+    k: &[T; NX],
+    ks: &[[T; NC]; NX],
+) -> ([T; NX], [[T; NC]; NX]) {
+    (
+        core::array::from_fn(|r| x[r] + h * k[r]),
+        core::array::from_fn(|r| core::array::from_fn(|c| s[r][c] + h * ks[r][c])),
+    )
+}
+
+impl<T: Real> RateErk<T> {
+    /// Whether the tableau is the classic RK4 (then a fused, allocation-free step is used).
+    fn is_classic_rk4(&self) -> bool {
+        let rk4 = nanompc_ocp::ButcherTableau::<T, 4>::rk4();
+        self.stages == 4 && self.a == rk4.a && self.b == rk4.b
+    }
+
+    /// One classic RK4 step on the state and its sensitivities.
+    #[inline(always)]
+    fn rk4_step(xs: &mut [T; NX], ss: &mut [[T; NC]; NX], u: &[T; NU], p: &RateParams<T>, h: T) {
+        let half = h * T::of(0.5);
+        let (k1, s1) = eval_val(xs, ss, u, p);
+        let (x2, t2) = axpy_state(xs, ss, half, &k1, &s1);
+        let (k2, s2) = eval_val(&x2, &t2, u, p);
+        let (x3, t3) = axpy_state(xs, ss, half, &k2, &s2);
+        let (k3, s3) = eval_val(&x3, &t3, u, p);
+        let (x4, t4) = axpy_state(xs, ss, h, &k3, &s3);
+        let (k4, s4) = eval_val(&x4, &t4, u, p);
+        let (h6, h3) = (h * T::of(1.0 / 6.0), h * T::of(1.0 / 3.0));
+        for r in 0..NX {
+            xs[r] += h6 * k1[r] + h3 * k2[r] + h3 * k3[r] + h6 * k4[r];
+            for c in 0..NC {
+                ss[r][c] += h6 * s1[r][c] + h3 * s2[r][c] + h3 * s3[r][c] + h6 * s4[r][c];
+            }
+        }
+    }
+}
+
 impl<T: Real> Integrator<T, RateModel, NX, NU> for RateErk<T> {
     fn simulate(
         &self,
@@ -193,50 +250,97 @@ impl<T: Real> Integrator<T, RateModel, NX, NU> for RateErk<T> {
         for i in 0..4 {
             ss[3 + i][i] = T::ONE;
         }
+        if self.is_classic_rk4() {
+            for _ in 0..steps {
+                Self::rk4_step(&mut xs, &mut ss, u, p, hs);
+            }
+            return assemble(xs, &ss, h, a, b);
+        }
         let mut k = [[T::ZERO; NX]; 4];
         let mut ks = [[[T::ZERO; NC]; NX]; 4];
         for _ in 0..steps {
             for i in 0..self.stages {
-                let mut xi = xs;
-                let mut si = ss;
-                for j in 0..i {
-                    let ha = hs * self.a[i][j];
-                    if ha != T::ZERO {
-                        for r in 0..NX {
-                            xi[r] += ha * k[j][r];
-                            for c in 0..NC {
-                                si[r][c] += ha * ks[j][r][c];
+                // Stage input x + h sum_j a_ij k_j (and the same for S), formed in one pass from
+                // the first non-zero coefficient, without copying x and S first.
+                let first = (0..i).find(|&j| self.a[i][j] != T::ZERO);
+                match first {
+                    None => eval(&xs, &ss, u, p, &mut k[i], &mut ks[i]),
+                    Some(j0) => {
+                        let ha0 = hs * self.a[i][j0];
+                        let mut xi: [T; NX] = core::array::from_fn(|r| xs[r] + ha0 * k[j0][r]);
+                        let mut si: [[T; NC]; NX] = core::array::from_fn(|r| {
+                            core::array::from_fn(|c| ss[r][c] + ha0 * ks[j0][r][c])
+                        });
+                        for j in j0 + 1..i {
+                            let ha = hs * self.a[i][j];
+                            if ha != T::ZERO {
+                                for r in 0..NX {
+                                    xi[r] += ha * k[j][r];
+                                    for c in 0..NC {
+                                        si[r][c] += ha * ks[j][r][c];
+                                    }
+                                }
                             }
+                        }
+                        let (kf, kfs) = (&mut k[i], &mut ks[i]);
+                        eval(&xi, &si, u, p, kf, kfs);
+                    }
+                }
+            }
+            // x += h sum_i b_i k_i in one pass over the stages' derivatives.
+            if self.stages == 4 {
+                let hb = [
+                    hs * self.b[0],
+                    hs * self.b[1],
+                    hs * self.b[2],
+                    hs * self.b[3],
+                ];
+                for r in 0..NX {
+                    xs[r] += hb[0] * k[0][r] + hb[1] * k[1][r] + hb[2] * k[2][r] + hb[3] * k[3][r];
+                    for c in 0..NC {
+                        ss[r][c] += hb[0] * ks[0][r][c]
+                            + hb[1] * ks[1][r][c]
+                            + hb[2] * ks[2][r][c]
+                            + hb[3] * ks[3][r][c];
+                    }
+                }
+            } else {
+                for i in 0..self.stages {
+                    let hb = hs * self.b[i];
+                    for r in 0..NX {
+                        xs[r] += hb * k[i][r];
+                        for c in 0..NC {
+                            ss[r][c] += hb * ks[i][r][c];
                         }
                     }
                 }
-                let (kf, kfs) = (&mut k[i], &mut ks[i]);
-                eval(&xi, &si, u, p, kf, kfs);
-            }
-            for i in 0..self.stages {
-                let hb = hs * self.b[i];
-                for r in 0..NX {
-                    xs[r] += hb * k[i][r];
-                    for c in 0..NC {
-                        ss[r][c] += hb * ks[i][r][c];
-                    }
-                }
             }
         }
-        // Assemble A and B from S and the known blocks.
-        for r in 0..NX {
-            a[r] = [T::ZERO; NX];
-            a[r][3..7].copy_from_slice(&ss[r][0..4]);
-            b[r][0] = ss[r][4];
-            b[r][1..4].copy_from_slice(&ss[r][5..8]);
-        }
-        for i in 0..3 {
-            a[i][i] = T::ONE; // dp/dp0
-            a[i][7 + i] = h; // dp/dv0 = tau I at tau = h
-            a[7 + i][7 + i] = T::ONE; // dv/dv0
-        }
-        xs
+        assemble(xs, &ss, h, a, b)
     }
+}
+
+/// A and B from the tracked sensitivities and the known blocks; returns `x`.
+#[inline(always)]
+fn assemble<T: Real>(
+    xs: [T; NX],
+    ss: &[[T; NC]; NX],
+    h: T,
+    a: &mut [[T; NX]; NX],
+    b: &mut [[T; NU]; NX],
+) -> [T; NX] {
+    for r in 0..NX {
+        a[r] = [T::ZERO; NX];
+        a[r][3..7].copy_from_slice(&ss[r][0..4]);
+        b[r][0] = ss[r][4];
+        b[r][1..4].copy_from_slice(&ss[r][5..8]);
+    }
+    for i in 0..3 {
+        a[i][i] = T::ONE; // dp/dp0
+        a[i][7 + i] = h; // dp/dv0 = tau I at tau = h
+        a[7 + i][7 + i] = T::ONE; // dv/dv0
+    }
+    xs
 }
 
 #[cfg(test)]
