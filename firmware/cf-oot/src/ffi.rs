@@ -1,0 +1,332 @@
+//! The C ABI: the firmware's out-of-tree controller entry points and the NMPC task's functions
+//! (declared in include/nanompc_cf.h; the list of exported names is app/keep-symbols.txt).
+//!
+//! Threading contract (also in the header): `controllerOutOfTree*` are called by the stabilizer
+//! task only; `nmpc_task_init`, `nmpc_task_step` by the app task only; the trajectory and
+//! statistics functions from any task.
+
+use crate::exchange::SeqLock;
+use crate::fallback::Limits;
+use crate::glue::{Glue, Stats, Task, callback, status};
+use crate::types::{Control, Poly4d, SensorData, Setpoint, State};
+use crate::{BUFFER_LEN, CONFIG};
+use core::cell::UnsafeCell;
+use core::mem::MaybeUninit;
+use core::sync::atomic::{AtomicU8, Ordering};
+use nanompc_onboard::OnboardNmpc;
+
+static GLUE: Glue = Glue::new(
+    Limits {
+        stale_level_ms: 100,
+        stale_off_ms: 2000,
+    },
+    CONFIG.mass_kg * CONFIG.gravity_m_s2,
+);
+
+struct Slot(UnsafeCell<MaybeUninit<Task<&'static mut [f32]>>>);
+// SAFETY: accessed by the app task only (the threading contract), after TASK_STATE says so.
+unsafe impl Sync for Slot {}
+struct Buffer(UnsafeCell<[f32; BUFFER_LEN]>);
+// SAFETY: handed to the controller once, by nmpc_task_init, guarded by TASK_STATE.
+unsafe impl Sync for Buffer {}
+
+static TASK: Slot = Slot(UnsafeCell::new(MaybeUninit::uninit()));
+static BUFFER: Buffer = Buffer(UnsafeCell::new([0.0; BUFFER_LEN]));
+/// 0: not built, 1: building, 2: ready, 3: failed.
+static TASK_STATE: AtomicU8 = AtomicU8::new(0);
+/// The task's statistics, readable from any task.
+static STATS: SeqLock<8> = SeqLock::new();
+
+#[cfg(target_os = "none")]
+mod firmware {
+    use crate::types::{Control, SensorData, Setpoint, State};
+    unsafe extern "C" {
+        fn controllerPidInit();
+        fn controllerPid(
+            control: *mut Control,
+            setpoint: *const Setpoint,
+            sensors: *const SensorData,
+            state: *const State,
+            stabilizer_step: u32,
+        );
+        fn assertFail(exp: *mut core::ffi::c_char, file: *mut core::ffi::c_char, line: i32);
+    }
+
+    pub fn pid_init() {
+        // SAFETY: the firmware's PID controller initialisation, called from the stabilizer's
+        // controller initialisation like the firmware's own controllers.
+        unsafe { controllerPidInit() }
+    }
+
+    /// # Safety
+    /// Pointers as the firmware passes them to a controller.
+    pub unsafe fn pid(
+        control: *mut Control,
+        sp: &Setpoint,
+        sensors: *const SensorData,
+        state: *const State,
+        step: u32,
+    ) {
+        // SAFETY: forwarded from the firmware's own call, with a setpoint on this stack.
+        unsafe { controllerPid(control, sp, sensors, state, step) }
+    }
+
+    /// A panic in the controller (there should be none) stops the motors and resets the MCU
+    /// through the firmware's assertion handler.
+    #[panic_handler]
+    fn panic(_: &core::panic::PanicInfo) -> ! {
+        // SAFETY: the firmware's assertion handler takes two C strings and a line; it does not
+        // return on a flight build (it stops the motors and resets).
+        unsafe {
+            assertFail(
+                c"nanompc panic".as_ptr() as *mut _,
+                c"nanompc-cf".as_ptr() as *mut _,
+                0,
+            )
+        };
+        loop {
+            core::hint::spin_loop();
+        }
+    }
+}
+
+#[cfg(not(target_os = "none"))]
+pub(crate) mod firmware {
+    //! Host stand-ins for the firmware's functions: they record what the controller handed on.
+    use crate::types::{Control, SensorData, Setpoint, State, control_mode};
+    use std::sync::Mutex;
+
+    /// The last setpoint handed to the PID and its stabilizer step.
+    pub static LAST_PID_CALL: Mutex<Option<(Setpoint, u32)>> = Mutex::new(None);
+
+    pub fn pid_init() {}
+
+    /// # Safety
+    /// `control` valid for writes.
+    pub unsafe fn pid(
+        control: *mut Control,
+        sp: &Setpoint,
+        _sensors: *const SensorData,
+        _state: *const State,
+        step: u32,
+    ) {
+        if let Ok(mut g) = LAST_PID_CALL.lock() {
+            *g = Some((*sp, step));
+        }
+        // SAFETY: the caller's contract.
+        unsafe { (*control).control_mode = control_mode::LEGACY };
+    }
+}
+
+/// `void controllerOutOfTreeInit(void)`: initialises the PID controller underneath.
+#[unsafe(no_mangle)]
+pub extern "C" fn controllerOutOfTreeInit() {
+    firmware::pid_init();
+}
+
+/// `bool controllerOutOfTreeTest(void)`: always true (the NMPC task reports its own state; until
+/// it runs, position setpoints stop the motors and all others go to the PID).
+#[unsafe(no_mangle)]
+pub extern "C" fn controllerOutOfTreeTest() -> bool {
+    true
+}
+
+/// `void controllerOutOfTree(control_t *, const setpoint_t *, const sensorData_t *,
+/// const state_t *, const stabilizerStep_t)`.
+///
+/// # Safety
+/// The firmware's pointers: valid for the call.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn controllerOutOfTree(
+    control: *mut Control,
+    setpoint: *const Setpoint,
+    sensors: *const SensorData,
+    state: *const State,
+    stabilizer_step: u32,
+) {
+    if control.is_null() || setpoint.is_null() || state.is_null() {
+        return;
+    }
+    // SAFETY: non-null pointers from the firmware, valid for the call; every bit pattern of the
+    // mirrored structs is a valid value (enums and bools are u8).
+    let (sp, st) = unsafe { (&*setpoint, &*state) };
+    let (out, _) = callback(&GLUE, sp, st, stabilizer_step);
+    // SAFETY: forwarded pointers, our setpoint on this stack.
+    unsafe { firmware::pid(control, &out, sensors, state, stabilizer_step) };
+}
+
+/// `int32_t nmpc_task_init(void)`: builds the controller in its static memory (app task).
+#[unsafe(no_mangle)]
+pub extern "C" fn nmpc_task_init() -> i32 {
+    if TASK_STATE
+        .compare_exchange(0, 1, Ordering::AcqRel, Ordering::Acquire)
+        .is_err()
+    {
+        return if TASK_STATE.load(Ordering::Acquire) == 2 {
+            status::OK
+        } else {
+            status::ERR_NOT_INITIALIZED
+        };
+    }
+    // SAFETY: TASK_STATE went 0 -> 1 here, once: nobody else holds the buffer or the slot.
+    let buf: &'static mut [f32] = unsafe { &mut *BUFFER.0.get() };
+    match OnboardNmpc::new(&CONFIG, buf) {
+        Ok(c) => {
+            // SAFETY: as above.
+            unsafe { (*TASK.0.get()).write(Task::new(c)) };
+            TASK_STATE.store(2, Ordering::Release);
+            status::OK
+        }
+        Err(_) => {
+            TASK_STATE.store(3, Ordering::Release);
+            status::ERR_NOT_INITIALIZED
+        }
+    }
+}
+
+/// `int32_t nmpc_task_step(void)`: one RTI step (app task, at the NMPC's rate).
+#[unsafe(no_mangle)]
+pub extern "C" fn nmpc_task_step() -> i32 {
+    if TASK_STATE.load(Ordering::Acquire) != 2 {
+        return status::ERR_NOT_INITIALIZED;
+    }
+    // SAFETY: initialised (state 2); only the app task calls this function.
+    let task = unsafe { (*TASK.0.get()).assume_init_mut() };
+    let r = task.step(&GLUE);
+    let s = task.stats;
+    STATS.write(&[
+        s.solves,
+        s.failures,
+        s.last_status as u32,
+        s.last_qp_iters,
+        s.decisions[0],
+        s.decisions[1],
+        s.decisions[2],
+        s.decisions[3],
+    ]);
+    r
+}
+
+/// `int32_t nmpc_trajectory_start(const nmpc_poly4d_t *pieces, uint32_t count)`.
+///
+/// # Safety
+/// `pieces` valid and unchanged for `count` pieces until `nmpc_trajectory_stop` or the next
+/// start (e.g. the firmware's trajectory memory, or a static array).
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn nmpc_trajectory_start(pieces: *const Poly4d, count: u32) -> i32 {
+    // SAFETY: the caller's contract.
+    unsafe { GLUE.start_trajectory(pieces, count) }
+}
+
+/// `void nmpc_trajectory_stop(void)`.
+#[unsafe(no_mangle)]
+pub extern "C" fn nmpc_trajectory_stop() {
+    GLUE.stop_trajectory();
+}
+
+/// `void nmpc_get_stats(nmpc_stats_t *out)`.
+///
+/// # Safety
+/// `out` valid for writes (or null: ignored).
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn nmpc_get_stats(out: *mut Stats) {
+    if out.is_null() {
+        return;
+    }
+    let w = STATS.read(4).map(|(_, w)| w).unwrap_or([0; 8]);
+    let s = Stats {
+        solves: w[0],
+        failures: w[1],
+        last_status: w[2] as i32,
+        last_qp_iters: w[3],
+        decisions: [w[4], w[5], w[6], w[7]],
+    };
+    // SAFETY: the caller's contract.
+    unsafe { out.write(s) };
+}
+
+#[cfg(test)]
+#[allow(clippy::field_reassign_with_default)]
+mod tests {
+    use super::*;
+    use crate::types::{Quaternion, Vec3, mode};
+
+    /// The exported functions end to end, as the firmware calls them (one test: the statics are
+    /// process-wide).
+    #[test]
+    fn c_abi_end_to_end() {
+        assert!(controllerOutOfTreeTest());
+        controllerOutOfTreeInit();
+        assert_eq!(nmpc_task_step(), status::ERR_NOT_INITIALIZED);
+        assert_eq!(nmpc_task_init(), status::OK);
+        assert_eq!(nmpc_task_init(), status::OK, "idempotent");
+        assert_eq!(nmpc_task_step(), status::NO_STATE);
+
+        let mut sp = Setpoint::default();
+        sp.position = Vec3 {
+            timestamp: 0,
+            x: 0.0,
+            y: 0.0,
+            z: 1.0,
+        };
+        sp.mode.x = mode::ABS;
+        sp.mode.y = mode::ABS;
+        sp.mode.z = mode::ABS;
+        sp.mode.yaw = mode::ABS;
+        let mut st = State::default();
+        st.attitude_quaternion = Quaternion {
+            x: 0.0,
+            y: 0.0,
+            z: 0.0,
+            w: 1.0,
+        };
+        st.position.z = 0.9;
+        let sensors = SensorData::default();
+        let mut control = Control::default();
+        // SAFETY: valid pointers to locals.
+        unsafe { controllerOutOfTree(&mut control, &sp, &sensors, &st, 500) };
+        let (handed, step) = firmware::LAST_PID_CALL.lock().unwrap().unwrap();
+        assert_eq!(step, 500);
+        assert_eq!(handed.thrust, 0.0, "no solution yet: motors off");
+        assert_eq!(nmpc_task_step(), status::OK);
+        // SAFETY: as above.
+        unsafe { controllerOutOfTree(&mut control, &sp, &sensors, &st, 501) };
+        let (handed, _) = firmware::LAST_PID_CALL.lock().unwrap().unwrap();
+        assert_eq!(handed.mode.roll, mode::VELOCITY);
+        assert_eq!(handed.mode.z, mode::DISABLE);
+        // 10 cm below the setpoint: more than hover thrust.
+        assert!(handed.thrust > crate::convert::thrust_to_cmd(0.027 * 9.81));
+        let mut stats = Stats::default();
+        // SAFETY: valid pointer.
+        unsafe { nmpc_get_stats(&mut stats) };
+        assert_eq!(stats.solves, 1);
+        assert_eq!(stats.last_status, status::OK);
+        assert_eq!(stats.decisions[3], 1);
+        // SAFETY: null is ignored.
+        unsafe {
+            nmpc_get_stats(core::ptr::null_mut());
+            controllerOutOfTree(core::ptr::null_mut(), &sp, &sensors, &st, 502);
+        }
+        nmpc_trajectory_stop();
+    }
+
+    /// Every name the relocatable object keeps global is declared in the C header (or, for the
+    /// three controller entry points, by the firmware's controller.h, which the header cites).
+    #[test]
+    fn header_and_keep_list_agree() {
+        let header = include_str!("../include/nanompc_cf.h");
+        let keep = include_str!("../app/keep-symbols.txt");
+        let names: Vec<&str> = keep
+            .lines()
+            .map(str::trim)
+            .filter(|l| !l.is_empty() && !l.starts_with('#'))
+            .collect();
+        assert_eq!(names.len(), 8);
+        for n in names {
+            assert!(
+                header.contains(&format!("{n}(")),
+                "{n} not declared in the header"
+            );
+        }
+    }
+}

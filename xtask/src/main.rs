@@ -1,0 +1,588 @@
+//! Project automation. `cargo xtask onboard [--json]` (alias in .cargo/config.toml):
+//!
+//! 1. builds the emulator programs of firmware/qemu for `thumbv7em-none-eabihf` and
+//!    `riscv32imc-unknown-none-elf` (release: opt-level 3, fat LTO, panic = abort);
+//! 2. runs each (`onboard-n10`, `onboard-n20`, and the controller-only `size-n*`) under QEMU with
+//!    semihosting and `-icount shift=0`, every run under a timeout, two at a time;
+//! 3. reads the programs' reports and the ELF images (flash, static RAM of the controller);
+//! 4. computes the host's reference results with the nanompc-sim library (the `f64` simulator
+//!    behind `nanompc sim`) and the host's `f32` run of the very code the targets run;
+//! 5. prints a table (or a JSON array, one object per target and horizon), the checks, and
+//!    `N passed, N failed`; exits non-zero if any check failed.
+//!
+//! The Crazyflie controller object (firmware/cf-oot linked as in its Kbuild fragment) is
+//! measured as well when the toolchain's `rust-lld` and `rust-objcopy` are there.
+
+mod cfoot;
+mod elf;
+mod qemu;
+
+use nanompc_onboard::closed_loop::{self, NoProbe};
+use nanompc_onboard::{OnboardConfig, OnboardNmpc, Scenario};
+use qemu::{CORTEX_M4F, RV32IMC, Report, Target};
+use serde_json::{Value, json};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Duration;
+
+const USAGE: &str = "usage: cargo xtask onboard [--json] [--target cortex-m4f|rv32imc|all] \
+[--horizons 10,20] [--timeout SECONDS] [--jobs J] [--no-build]";
+
+/// Tolerances of the comparisons with the host's f64 simulator (stated in docs/onboard.md).
+mod tol {
+    /// |helix RMSE (f32, target) - helix RMSE (f64, host)| in m: f32 rounding and the f32 QP
+    /// tolerance (1e-5) change the 20 s RMSE of 0.0143 m in its fourth digit at most.
+    pub const HELIX_RMSE_M: f64 = 1e-4;
+    /// |hover settled RMS error (f32) - (f64)| in m: both are at the level of f32 rounding of a
+    /// 1 m position (6e-8) to 1e-5.
+    pub const HOVER_SETTLED_M: f64 = 5e-5;
+}
+
+#[derive(Clone, Debug)]
+struct Options {
+    json: bool,
+    targets: Vec<Target>,
+    horizons: Vec<usize>,
+    timeout: Duration,
+    jobs: usize,
+    build: bool,
+}
+
+fn parse_args(args: &[String]) -> Result<Options, String> {
+    let mut o = Options {
+        json: false,
+        targets: vec![CORTEX_M4F, RV32IMC],
+        horizons: vec![10, 20],
+        timeout: Duration::from_secs(600),
+        jobs: 2,
+        build: true,
+    };
+    let mut it = args.iter();
+    while let Some(a) = it.next() {
+        let mut val = || {
+            it.next()
+                .cloned()
+                .ok_or(format!("{a}: missing value\n{USAGE}"))
+        };
+        match a.as_str() {
+            "--json" => o.json = true,
+            "--no-build" => o.build = false,
+            "--target" => {
+                o.targets = match val()?.as_str() {
+                    "cortex-m4f" | "thumbv7em-none-eabihf" => vec![CORTEX_M4F],
+                    "rv32imc" | "riscv32imc-unknown-none-elf" => vec![RV32IMC],
+                    "all" => vec![CORTEX_M4F, RV32IMC],
+                    t => return Err(format!("unknown target {t}\n{USAGE}")),
+                }
+            }
+            "--horizons" => {
+                o.horizons = val()?
+                    .split(',')
+                    .map(|s| match s.trim().parse::<usize>() {
+                        Ok(n @ (10 | 20)) => Ok(n),
+                        _ => Err(format!("horizons: 10 and/or 20, not {s}")),
+                    })
+                    .collect::<Result<_, _>>()?
+            }
+            "--timeout" => {
+                let s: u64 = val()?.parse().map_err(|e| format!("--timeout: {e}"))?;
+                o.timeout = Duration::from_secs(s.max(1));
+            }
+            "--jobs" => o.jobs = val()?.parse().map_err(|e| format!("--jobs: {e}"))?,
+            "-h" | "--help" => return Err(USAGE.into()),
+            _ => return Err(format!("unknown argument {a}\n{USAGE}")),
+        }
+    }
+    o.jobs = o.jobs.max(1);
+    Ok(o)
+}
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| PathBuf::from("."))
+}
+
+fn cargo() -> String {
+    std::env::var("CARGO").unwrap_or_else(|_| "cargo".into())
+}
+
+fn qemu_dir() -> PathBuf {
+    root().join("firmware").join("qemu")
+}
+
+fn build(t: &Target) -> Result<(), String> {
+    let dir = qemu_dir();
+    let st = Command::new(cargo())
+        .current_dir(&dir)
+        .env("CARGO_TARGET_DIR", dir.join("target"))
+        .args(["build", "--release", "--bins", "--target", t.triple])
+        .status()
+        .map_err(|e| format!("cargo: {e}"))?;
+    if st.success() {
+        Ok(())
+    } else {
+        Err(format!("building firmware/qemu for {} failed", t.triple))
+    }
+}
+
+fn elf_path(t: &Target, bin: &str) -> PathBuf {
+    qemu_dir()
+        .join("target")
+        .join(t.triple)
+        .join("release")
+        .join(bin)
+}
+
+fn have(cmd: &str) -> bool {
+    Command::new(cmd)
+        .arg("--version")
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .status()
+        .is_ok()
+}
+
+/// The host's reference values for horizon `n`.
+#[derive(Clone, Copy, Debug)]
+struct Host {
+    helix_rmse_f64: f64,
+    helix_settled_f64: f64,
+    hover_settled_f64: f64,
+    hover_rmse_f64: f64,
+    helix_f32: closed_loop::LoopResult,
+    hover_f32: closed_loop::LoopResult,
+}
+
+fn host_reference(n: usize) -> Result<Host, String> {
+    use nanompc_sim::metrics::Metrics;
+    use nanompc_sim::nmpc::{NmpcConfig, NmpcController};
+    use nanompc_sim::{RatePlant, RunConfig, Scenario as SimScenario, run};
+    let f64_run = |s: SimScenario| -> Result<Metrics, String> {
+        let cfg = NmpcConfig::reference(n);
+        let mut ctl = NmpcController::new(cfg.clone()).map_err(|e| e.to_string())?;
+        let mut plant = RatePlant::new(&cfg.vehicle, s.initial, 10);
+        let r = run(&mut ctl, &mut plant, &s, &RunConfig { duration_s: None });
+        Ok(Metrics::of(&r))
+    };
+    let helix = f64_run(SimScenario::helix())?;
+    let hover = f64_run(SimScenario::hover())?;
+    let f32_run = |s: Scenario| -> Result<closed_loop::LoopResult, String> {
+        let cfg = OnboardConfig::reference(n);
+        let buf = vec![0.0f32; OnboardNmpc::<Vec<f32>>::buffer_len(n)];
+        let mut c = OnboardNmpc::new(&cfg, buf).map_err(|e| e.to_string())?;
+        Ok(closed_loop::run(
+            &mut c,
+            &cfg,
+            s,
+            20 * n,
+            &mut NoProbe,
+            0,
+            |_, _| {},
+        ))
+    };
+    Ok(Host {
+        helix_rmse_f64: helix.rmse_pos_m,
+        helix_settled_f64: helix.rmse_pos_settled_m,
+        hover_settled_f64: hover.rmse_pos_settled_m,
+        hover_rmse_f64: hover.rmse_pos_m,
+        helix_f32: f32_run(Scenario::Helix)?,
+        hover_f32: f32_run(Scenario::Hover)?,
+    })
+}
+
+struct Checks {
+    list: Vec<(bool, String)>,
+}
+
+impl Checks {
+    fn add(&mut self, ok: bool, name: String) {
+        self.list.push((ok, name));
+    }
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let code = match args.first().map(String::as_str) {
+        Some("onboard") => match parse_args(&args[1..]).and_then(|o| onboard(&o)) {
+            Ok(ok) => {
+                if ok {
+                    0
+                } else {
+                    1
+                }
+            }
+            Err(e) => {
+                eprintln!("xtask onboard: {e}");
+                2
+            }
+        },
+        _ => {
+            eprintln!("{USAGE}");
+            2
+        }
+    };
+    std::process::exit(code);
+}
+
+struct Job {
+    target: Target,
+    bin: String,
+    horizon: usize,
+}
+
+fn onboard(o: &Options) -> Result<bool, String> {
+    for t in &o.targets {
+        if !have(t.qemu) {
+            return Err(format!(
+                "{} not found: apt-get install -y qemu-system-arm qemu-system-misc \
+                 (see docs/onboard.md)",
+                t.qemu
+            ));
+        }
+    }
+    if o.build {
+        for t in &o.targets {
+            build(t)?;
+        }
+    }
+    // Longest first, so that two at a time finish together.
+    let mut jobs = Vec::new();
+    for t in o.targets.iter().rev() {
+        for &n in o.horizons.iter().rev() {
+            jobs.push(Job {
+                target: *t,
+                bin: format!("onboard-n{n}"),
+                horizon: n,
+            });
+        }
+    }
+    for t in &o.targets {
+        for &n in &o.horizons {
+            jobs.push(Job {
+                target: *t,
+                bin: format!("size-n{n}"),
+                horizon: n,
+            });
+        }
+    }
+    let mut outputs: Vec<Option<qemu::RunOutput>> = (0..jobs.len()).map(|_| None).collect();
+    let reports = qemu_dir().join("target").join("reports");
+    std::fs::create_dir_all(&reports).map_err(|e| format!("{}: {e}", reports.display()))?;
+    let mut running: Vec<(usize, qemu::Running)> = Vec::new();
+    let mut next = 0;
+    while next < jobs.len() || !running.is_empty() {
+        while running.len() < o.jobs && next < jobs.len() {
+            let j = &jobs[next];
+            let cmd = qemu::command_line(&j.target, &elf_path(&j.target, &j.bin));
+            if !o.json {
+                eprintln!("running: {}", cmd.join(" "));
+            }
+            running.push((next, qemu::start(&cmd, o.timeout)?));
+            next += 1;
+        }
+        if let Some(pos) = running.iter_mut().position(|(_, r)| r.finished()) {
+            let (i, r) = running.swap_remove(pos);
+            let out = r.wait();
+            let j = &jobs[i];
+            let file = reports.join(format!("{}-{}.txt", j.target.short, j.bin));
+            let _ = std::fs::write(&file, format!("{}{}", out.stdout, out.stderr));
+            outputs[i] = Some(out);
+        } else {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    let mut checks = Checks { list: Vec::new() };
+    let mut rows = Vec::new();
+    let mut host_cache: Vec<(usize, Host)> = Vec::new();
+    for (i, j) in jobs.iter().enumerate() {
+        let out = outputs[i].take().unwrap_or_default();
+        let label = format!("{} {}", j.target.short, j.bin);
+        // QEMU writes the semihosting console to stderr.
+        let rep = Report::parse(&format!("{}\n{}", out.stdout, out.stderr));
+        if out.timed_out {
+            checks.add(false, format!("{label}: finished within {:?}", o.timeout));
+        }
+        if j.bin.starts_with("size-") {
+            checks.add(
+                out.status == Some(0),
+                format!("{label}: the controller alone builds and solves (exit 0)"),
+            );
+            continue;
+        }
+        checks.add(
+            out.status == Some(0),
+            format!(
+                "{label}: exit status 0 ({:.1} s){}",
+                out.seconds,
+                if out.status == Some(0) {
+                    String::new()
+                } else {
+                    format!(", got {:?}; stderr: {}", out.status, out.stderr.trim())
+                }
+            ),
+        );
+        for (ok, name) in &rep.checks {
+            checks.add(*ok, format!("{label}: {name}"));
+        }
+        checks.add(
+            rep.closing.is_some_and(|(_, f)| f == 0),
+            format!("{label}: closing line reports 0 failed ({:?})", rep.closing),
+        );
+        let host = match host_cache.iter().find(|(n, _)| *n == j.horizon) {
+            Some((_, h)) => *h,
+            None => {
+                let h = host_reference(j.horizon)?;
+                host_cache.push((j.horizon, h));
+                h
+            }
+        };
+        let row = make_row(j, &rep, &host, &mut checks)?;
+        rows.push(row);
+    }
+    rows.sort_by_key(|r| {
+        (
+            r["target"].as_str().unwrap_or("").to_string(),
+            r["horizon"].as_u64().unwrap_or(0),
+        )
+    });
+    // The Crazyflie controller object (firmware/cf-oot), when it is among the targets.
+    let cf = if o.targets.contains(&CORTEX_M4F) {
+        match cfoot::measure(&root(), &cargo()) {
+            Ok(m) => {
+                checks.add(
+                    m.extra_globals.is_empty() && m.missing_globals.is_empty(),
+                    format!(
+                        "cf-oot object exports exactly app/keep-symbols.txt (extra {:?}, missing {:?})",
+                        m.extra_globals, m.missing_globals
+                    ),
+                );
+                Some(m)
+            }
+            Err(e) => {
+                eprintln!("cf-oot object not measured: {e}");
+                None
+            }
+        }
+    } else {
+        None
+    };
+
+    let passed = checks.list.iter().filter(|(ok, _)| *ok).count();
+    let failed = checks.list.len() - passed;
+    if o.json {
+        let mut arr = rows.clone();
+        if let Some(m) = &cf {
+            arr.push(m.json());
+        }
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&Value::Array(arr)).map_err(|e| e.to_string())?
+        );
+        for (ok, name) in &checks.list {
+            eprintln!("{} - {name}", if *ok { "ok" } else { "FAIL" });
+        }
+        eprintln!("{passed} passed, {failed} failed");
+    } else {
+        print_table(&rows, cf.as_ref());
+        println!();
+        for (ok, name) in &checks.list {
+            println!("{} - {name}", if *ok { "ok" } else { "FAIL" });
+        }
+        println!("{passed} passed, {failed} failed");
+    }
+    Ok(failed == 0)
+}
+
+fn make_row(j: &Job, rep: &Report, host: &Host, checks: &mut Checks) -> Result<Value, String> {
+    let label = format!("{} N={}", j.target.short, j.horizon);
+    let need = |k: &str| rep.u(k).ok_or(format!("{label}: report lacks {k}"));
+    let needf = |k: &str| rep.f(k).ok_or(format!("{label}: report lacks {k}"));
+    let prog = elf::Elf::parse(
+        &std::fs::read(elf_path(&j.target, &j.bin)).map_err(|e| format!("{label}: {e}"))?,
+    )?;
+    let size_bin = format!("size-n{}", j.horizon);
+    let probe = elf::Elf::parse(
+        &std::fs::read(elf_path(&j.target, &size_bin)).map_err(|e| format!("{label}: {e}"))?,
+    )?;
+    let ctrl_ram =
+        prog.symbol_size("NMPC_CTRL").unwrap_or(0) + prog.symbol_size("NMPC_BUF").unwrap_or(0);
+    checks.add(
+        ctrl_ram == need("controller_struct_bytes")? + 4 * need("buffer_f32")?,
+        format!("{label}: ELF symbols NMPC_CTRL + NMPC_BUF = size_of(controller) + 4 buffer_len"),
+    );
+
+    let helix_rmse = needf("helix_rmse_m")?;
+    let helix_settled = needf("helix_settled_rmse_m")?;
+    let hover_settled = needf("hover_settled_rmse_m")?;
+    let hover_rmse = needf("hover_rmse_m")?;
+    // The target computes exactly what the host's f32 run of the same code computes.
+    checks.add(
+        helix_rmse.to_bits() == host.helix_f32.rmse_m.to_bits()
+            && hover_settled.to_bits() == host.hover_f32.settled_rmse_m.to_bits()
+            && hover_rmse.to_bits() == host.hover_f32.rmse_m.to_bits(),
+        format!("{label}: f32 closed loop bit-identical to the host's f32 run"),
+    );
+    let dh = (helix_rmse as f64 - host.helix_rmse_f64).abs();
+    checks.add(
+        dh <= tol::HELIX_RMSE_M,
+        format!(
+            "{label}: helix RMSE {:.6} m (f32) vs {:.6} m (host f64): |diff| {dh:.2e} <= {:.0e}",
+            helix_rmse,
+            host.helix_rmse_f64,
+            tol::HELIX_RMSE_M
+        ),
+    );
+    let dv = (hover_settled as f64 - host.hover_settled_f64).abs();
+    checks.add(
+        dv <= tol::HOVER_SETTLED_M,
+        format!(
+            "{label}: hover settled error {:.2e} m (f32) vs {:.2e} m (host f64): |diff| {dv:.1e} <= {:.0e}",
+            hover_settled,
+            host.hover_settled_f64,
+            tol::HOVER_SETTLED_M
+        ),
+    );
+
+    let g = |k: &str| rep.u(k).unwrap_or(0);
+    let rti_max = g("helix_instr_rti_max").max(g("hover_instr_rti_max"));
+    let stack = g("helix_stack_step_bytes").max(g("hover_stack_step_bytes"));
+    let stack_init = g("helix_stack_init_bytes").max(g("hover_stack_init_bytes"));
+    let cal = json!({
+        "read_overhead": g("calib_read_overhead"),
+        "loop_1000_iterations": g("calib_loop_1000"),
+        "loop_3000_iterations": g("calib_loop_3000"),
+        "one_count_per_instruction": g("calib_loop_3000").wrapping_sub(g("calib_loop_1000")) == 4000,
+    });
+    let bd = json!({
+        "dynamics_f32": g("bd_instr_dynamics_f32"),
+        "dynamics_dual": g("bd_instr_dynamics_dual"),
+        "interval_f32": g("bd_instr_interval_f32"),
+        "interval_with_sensitivities_dual": g("bd_instr_interval_sens"),
+        "interval_with_sensitivities_structured": g("bd_instr_interval_sens_structured"),
+        "integration_all_intervals": g("bd_instr_integration_all"),
+        "condense_hessian": g("bd_instr_condense"),
+        "cholesky": g("bd_instr_cholesky"),
+        "cholesky_solve": g("bd_instr_chol_solve"),
+        "riccati_factor": g("bd_instr_riccati_factor"),
+        "riccati_solve": g("bd_instr_riccati_solve"),
+    });
+    Ok(json!({
+        "target": j.target.triple,
+        "horizon": j.horizon,
+        "instr_prepare": g("helix_instr_prepare_median"),
+        "instr_feedback": g("helix_instr_feedback_median"),
+        "instr_rti_median": g("helix_instr_rti_median"),
+        "instr_rti_max": rti_max,
+        "static_ram_bytes": ctrl_ram,
+        "stack_bytes": stack,
+        "flash_bytes": probe.flash_bytes(),
+        "flash_text_bytes": probe.section_size(".text"),
+        "hover_settled_err_m": hover_settled as f64,
+        "helix_rmse_m": helix_rmse as f64,
+        "helix_rmse_host_f64_m": host.helix_rmse_f64,
+        "instr_prepare_max": g("helix_instr_prepare_max").max(g("hover_instr_prepare_max")),
+        "instr_feedback_max": g("helix_instr_feedback_max").max(g("hover_instr_feedback_max")),
+        "instr_reference_median": g("helix_instr_reference_median"),
+        "instr_rti_first_hover": g("hover_instr_rti_first"),
+        "hover_qp_iterations_total": g("hover_qp_iters_total"),
+        "helix_qp_iterations_total": g("helix_qp_iters_total"),
+        "stack_init_bytes": stack_init,
+        "stack_program_bytes": g("stack_total_bytes"),
+        "controller_struct_bytes": g("controller_struct_bytes"),
+        "buffer_bytes": 4 * g("buffer_f32"),
+        "program_flash_bytes": prog.flash_bytes(),
+        "program_static_ram_bytes": prog.ram_bytes(),
+        "helix_settled_rmse_m": helix_settled as f64,
+        "helix_settled_rmse_host_f64_m": host.helix_settled_f64,
+        "hover_rmse_m": hover_rmse as f64,
+        "hover_rmse_host_f64_m": host.hover_rmse_f64,
+        "hover_settled_err_host_f64_m": host.hover_settled_f64,
+        "steps": g("steps"),
+        "counter": if j.target == CORTEX_M4F { "TIM2 CNT, -icount shift=0" } else { "minstret, -icount shift=0" },
+        "calibration": cal,
+        "breakdown_instr": bd,
+    }))
+}
+
+fn print_table(rows: &[Value], cf: Option<&cfoot::Measured>) {
+    println!(
+        "{:<28} {:>3} {:>10} {:>10} {:>10} {:>10} {:>8} {:>6} {:>7} {:>10} {:>10} {:>10}",
+        "target",
+        "N",
+        "prepare",
+        "feedback",
+        "RTI med",
+        "RTI max",
+        "RAM B",
+        "stack",
+        "flash",
+        "hover err",
+        "helix f32",
+        "host f64"
+    );
+    for r in rows {
+        let u = |k: &str| r[k].as_u64().unwrap_or(0);
+        let f = |k: &str| r[k].as_f64().unwrap_or(f64::NAN);
+        println!(
+            "{:<28} {:>3} {:>10} {:>10} {:>10} {:>10} {:>8} {:>6} {:>7} {:>10.2e} {:>10.6} {:>10.6}",
+            r["target"].as_str().unwrap_or(""),
+            u("horizon"),
+            u("instr_prepare"),
+            u("instr_feedback"),
+            u("instr_rti_median"),
+            u("instr_rti_max"),
+            u("static_ram_bytes"),
+            u("stack_bytes"),
+            u("flash_bytes"),
+            f("hover_settled_err_m"),
+            f("helix_rmse_m"),
+            f("helix_rmse_host_f64_m"),
+        );
+    }
+    println!(
+        "(instructions: medians over the 20 s helix, max over helix and hover; RAM: the \
+         controller's statics; stack: deepest RTI step; flash: the controller alone)"
+    );
+    for r in rows {
+        let b = &r["breakdown_instr"];
+        let u = |k: &str| b[k].as_u64().unwrap_or(0);
+        let dense = if u("condense_hessian") > 0 {
+            format!(
+                "; the condensed path would be: condensing {}, Cholesky {}, solves {}",
+                u("condense_hessian"),
+                u("cholesky"),
+                u("cholesky_solve")
+            )
+        } else {
+            String::new()
+        };
+        println!(
+            "{} N={}: integration {} ({} per interval; {} with dual numbers), Riccati factor {} \
+             and solve {}{dense}",
+            r["target"].as_str().unwrap_or(""),
+            r["horizon"],
+            u("integration_all_intervals"),
+            u("interval_with_sensitivities_structured"),
+            u("interval_with_sensitivities_dual"),
+            u("riccati_factor"),
+            u("riccati_solve"),
+        );
+    }
+    if let Some(m) = cf {
+        println!(
+            "crazyflie controller object (firmware/cf-oot, N = {}): flash {} B, static RAM {} B, \
+             {} global symbols",
+            nanompc_cf_horizon(),
+            m.flash_bytes,
+            m.ram_bytes,
+            m.globals
+        );
+    }
+}
+
+fn nanompc_cf_horizon() -> usize {
+    10
+}
