@@ -184,7 +184,7 @@ where
 {
     fn simulate(&self, m: &M, p: &M::Param, x: &[T; NX], u: &[T; NU], h: T) -> [T; NX] {
         let steps = self.steps.max(1);
-        let hs = h / T::of(steps as f64);
+        let hs = h / T::from_usize(steps);
         let mut xs = *x;
         for _ in 0..steps {
             self.step(m, p, &mut xs, u, hs);
@@ -203,7 +203,7 @@ where
         b: &mut [[T; NU]; NX],
     ) -> [T; NX] {
         let steps = self.steps.max(1);
-        let hs = h / T::of(steps as f64);
+        let hs = h / T::from_usize(steps);
         let mut xd: [Dual<T, NX, NU>; NX] = core::array::from_fn(|i| Dual::var_a(x[i], i));
         let ud: [Dual<T, NX, NU>; NU] = core::array::from_fn(|j| Dual::var_b(u[j], j));
         for _ in 0..steps {

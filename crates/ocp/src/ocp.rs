@@ -102,7 +102,7 @@ pub struct Ocp<T, const NX: usize, const NU: usize> {
 impl<T: Real, const NX: usize, const NU: usize> Ocp<T, NX, NU> {
     /// The shooting interval `tf / N`.
     pub fn dt(&self) -> T {
-        self.tf / T::of(self.n as f64)
+        self.tf / T::from_usize(self.n)
     }
 
     /// Checks horizon, bounds and weights.

@@ -509,7 +509,7 @@ pub fn solve_box_ipm<T: Real, K: KktSystem<T>>(
         }
         iterations += 1;
         let mu = if n_bounds > 0 {
-            comp_sum / T::of(n_bounds as f64)
+            comp_sum / T::from_usize(n_bounds)
         } else {
             T::ZERO
         };
@@ -572,7 +572,7 @@ pub fn solve_box_ipm<T: Real, K: KktSystem<T>>(
             }
         }
         let sigma = if n_bounds > 0 && mu > T::ZERO {
-            (mu_aff / T::of(n_bounds as f64) / mu).cube().min(T::ONE)
+            (mu_aff / T::from_usize(n_bounds) / mu).cube().min(T::ONE)
         } else {
             T::ZERO
         };

@@ -39,6 +39,9 @@ pub trait Real:
     /// Converts a constant. Used with literals, which the compiler folds, so no `f64`
     /// arithmetic reaches an `f32` build's hot path.
     fn of(v: f64) -> Self;
+    /// Converts a count directly (no `f64` intermediate, which is software arithmetic on an
+    /// `f32`-only FPU).
+    fn from_usize(n: usize) -> Self;
     /// Widens to `f64` (reporting only; never used in the solver's arithmetic).
     fn to_f64(self) -> f64;
     /// Absolute value.
@@ -103,6 +106,10 @@ macro_rules! impl_real {
             #[inline(always)]
             fn of(v: f64) -> Self {
                 v as $t
+            }
+            #[inline(always)]
+            fn from_usize(n: usize) -> Self {
+                n as $t
             }
             #[inline(always)]
             fn to_f64(self) -> f64 {

@@ -68,7 +68,7 @@ impl QpMethod {
     pub const fn resolve(self, n: usize) -> QpMethod {
         match self {
             QpMethod::Auto => {
-                if n >= AUTO_RICCATI_FROM_N {
+                if n >= AUTO_RICCATI_FROM_N || !cfg!(feature = "condensed") {
                     QpMethod::Riccati
                 } else {
                     QpMethod::Condensed
@@ -332,6 +332,11 @@ where
             ));
         }
         let method = settings.qp_method.resolve(ocp.n);
+        if method == QpMethod::Condensed && !cfg!(feature = "condensed") {
+            return Err(Error::InvalidSettings(
+                "qp_method: condensed is not built in (feature `condensed`)",
+            ));
+        }
         if buf.as_mut().len() < buffer_len_for(NX, NU, ocp.n, method) {
             return Err(Error::BufferTooSmall);
         }
@@ -625,8 +630,9 @@ where
                 return Err(Error::NonFiniteResult);
             }
         }
+        // Without the `condensed` feature the dense branch is dead code and not linked.
         let ok = match self.method {
-            QpMethod::Riccati => {
+            m if m == QpMethod::Riccati || !cfg!(feature = "condensed") => {
                 let mut sys = riccati_kkt(
                     v.qp,
                     v.a,
@@ -778,16 +784,18 @@ where
             g_max = g_max.max(gi.abs());
         }
         let mut sys = match self.method {
-            QpMethod::Riccati => AnyKkt::Riccati(riccati_kkt(
-                v.qp,
-                v.a,
-                v.b,
-                &self.q_dt,
-                &self.s_dt,
-                &self.r_dt,
-                &self.ocp.cost.q_n,
-                v.g,
-            )),
+            m if m == QpMethod::Riccati || !cfg!(feature = "condensed") => {
+                AnyKkt::Riccati(riccati_kkt(
+                    v.qp,
+                    v.a,
+                    v.b,
+                    &self.q_dt,
+                    &self.s_dt,
+                    &self.r_dt,
+                    &self.ocp.cost.q_n,
+                    v.g,
+                ))
+            }
             _ => {
                 let (h, l) = v.qp.split_at_mut(packed_len(nv));
                 AnyKkt::Dense(DenseKkt {

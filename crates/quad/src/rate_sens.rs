@@ -141,20 +141,6 @@ fn eval<T: Real>(
     fs[9][4] += (T::ONE - (qx * qx + qy * qy) * two) * inv_m;
 }
 
-/// [`eval`] returning the derivatives by value.
-#[inline(always)]
-fn eval_val<T: Real>(
-    x: &[T; NX],
-    s: &[[T; NC]; NX],
-    u: &[T; NU],
-    p: &RateParams<T>,
-) -> ([T; NX], [[T; NC]; NX]) {
-    let mut f = [T::ZERO; NX];
-    let mut fs = [[T::ZERO; NC]; NX];
-    eval(x, s, u, p, &mut f, &mut fs);
-    (f, fs)
-}
-
 /// `x + h k` and `S + h K` in one pass.
 #[inline(always)]
 fn axpy_state<T: Real>(
@@ -170,6 +156,23 @@ fn axpy_state<T: Real>(
     )
 }
 
+/// `acc += w k`, `accs += w ks`.
+#[inline(always)]
+fn accumulate<T: Real>(
+    acc: &mut [T; NX],
+    accs: &mut [[T; NC]; NX],
+    w: T,
+    k: &[T; NX],
+    ks: &[[T; NC]; NX],
+) {
+    for r in 0..NX {
+        acc[r] += w * k[r];
+        for c in 0..NC {
+            accs[r][c] += w * ks[r][c];
+        }
+    }
+}
+
 impl<T: Real> RateErk<T> {
     /// Whether the tableau is the classic RK4 (then a fused, allocation-free step is used).
     fn is_classic_rk4(&self) -> bool {
@@ -177,22 +180,37 @@ impl<T: Real> RateErk<T> {
         self.stages == 4 && self.a == rk4.a && self.b == rk4.b
     }
 
-    /// One classic RK4 step on the state and its sensitivities.
+    /// One classic RK4 step on the state and its sensitivities, keeping a running weighted sum
+    /// of the stage derivatives so that only one stage's derivatives are live at a time (this
+    /// bounds the stack on microcontrollers).
     #[inline(always)]
     fn rk4_step(xs: &mut [T; NX], ss: &mut [[T; NC]; NX], u: &[T; NU], p: &RateParams<T>, h: T) {
         let half = h * T::of(0.5);
-        let (k1, s1) = eval_val(xs, ss, u, p);
-        let (x2, t2) = axpy_state(xs, ss, half, &k1, &s1);
-        let (k2, s2) = eval_val(&x2, &t2, u, p);
-        let (x3, t3) = axpy_state(xs, ss, half, &k2, &s2);
-        let (k3, s3) = eval_val(&x3, &t3, u, p);
-        let (x4, t4) = axpy_state(xs, ss, h, &k3, &s3);
-        let (k4, s4) = eval_val(&x4, &t4, u, p);
         let (h6, h3) = (h * T::of(1.0 / 6.0), h * T::of(1.0 / 3.0));
+        // Two stage buffers used in turn: stage i reads stage i-1's derivatives and writes its own.
+        let mut kb = [[T::ZERO; NX]; 2];
+        let mut ksb = [[[T::ZERO; NC]; NX]; 2];
+        {
+            let (k0, ks0) = (&mut kb[0], &mut ksb[0]);
+            eval(xs, ss, u, p, k0, ks0);
+        }
+        let mut acc: [T; NX] = core::array::from_fn(|r| h6 * kb[0][r]);
+        let mut accs: [[T; NC]; NX] =
+            core::array::from_fn(|r| core::array::from_fn(|c| h6 * ksb[0][r][c]));
+        let mut cur = 0;
+        // Stages 2 to 4: input x + c_i h k_{i-1}, weight b_i h.
+        for (ci, wi) in [(half, h3), (half, h3), (h, h6)] {
+            let (xi, si) = axpy_state(xs, ss, ci, &kb[cur], &ksb[cur]);
+            let nxt = 1 - cur;
+            let (kn, ksn) = (&mut kb[nxt], &mut ksb[nxt]);
+            eval(&xi, &si, u, p, kn, ksn);
+            accumulate(&mut acc, &mut accs, wi, &kb[nxt], &ksb[nxt]);
+            cur = nxt;
+        }
         for r in 0..NX {
-            xs[r] += h6 * k1[r] + h3 * k2[r] + h3 * k3[r] + h6 * k4[r];
+            xs[r] += acc[r];
             for c in 0..NC {
-                ss[r][c] += h6 * s1[r][c] + h3 * s2[r][c] + h3 * s3[r][c] + h6 * s4[r][c];
+                ss[r][c] += accs[r][c];
             }
         }
     }
@@ -207,7 +225,7 @@ impl<T: Real> Integrator<T, RateModel, NX, NU> for RateErk<T> {
         u: &[T; NU],
         h: T,
     ) -> [T; NX] {
-        let hs = h / T::of(self.steps.max(1) as f64);
+        let hs = h / T::from_usize(self.steps.max(1));
         let mut xs = *x;
         for _ in 0..self.steps.max(1) {
             let mut k = [[T::ZERO; NX]; 4];
@@ -244,7 +262,7 @@ impl<T: Real> Integrator<T, RateModel, NX, NU> for RateErk<T> {
         b: &mut [[T; NU]; NX],
     ) -> [T; NX] {
         let steps = self.steps.max(1);
-        let hs = h / T::of(steps as f64);
+        let hs = h / T::from_usize(steps);
         let mut xs = *x;
         let mut ss = [[T::ZERO; NC]; NX];
         for i in 0..4 {
