@@ -141,6 +141,21 @@ fn eval<T: Real>(
     fs[9][4] += (T::ONE - (qx * qx + qy * qy) * two) * inv_m;
 }
 
+/// [`eval`] returning the derivatives by value.
+#[cfg(not(any(target_arch = "arm", target_arch = "riscv32")))]
+#[inline(always)]
+fn eval_val<T: Real>(
+    x: &[T; NX],
+    s: &[[T; NC]; NX],
+    u: &[T; NU],
+    p: &RateParams<T>,
+) -> ([T; NX], [[T; NC]; NX]) {
+    let mut f = [T::ZERO; NX];
+    let mut fs = [[T::ZERO; NC]; NX];
+    eval(x, s, u, p, &mut f, &mut fs);
+    (f, fs)
+}
+
 /// `x + h k` and `S + h K` in one pass.
 #[inline(always)]
 fn axpy_state<T: Real>(
@@ -157,6 +172,7 @@ fn axpy_state<T: Real>(
 }
 
 /// `acc += w k`, `accs += w ks`.
+#[cfg(any(target_arch = "arm", target_arch = "riscv32"))]
 #[inline(always)]
 fn accumulate<T: Real>(
     acc: &mut [T; NX],
@@ -181,8 +197,10 @@ impl<T: Real> RateErk<T> {
     }
 
     /// One classic RK4 step on the state and its sensitivities, keeping a running weighted sum
-    /// of the stage derivatives so that only one stage's derivatives are live at a time (this
-    /// bounds the stack on microcontrollers).
+    /// of the stage derivatives in two alternating stage buffers, so that at most two stages'
+    /// derivatives are live (this bounds the stack on microcontrollers). Same arithmetic, in the
+    /// same order, as the host variant below: the results are bit-identical.
+    #[cfg(any(target_arch = "arm", target_arch = "riscv32"))]
     #[inline(always)]
     fn rk4_step(xs: &mut [T; NX], ss: &mut [[T; NC]; NX], u: &[T; NU], p: &RateParams<T>, h: T) {
         let half = h * T::of(0.5);
@@ -211,6 +229,28 @@ impl<T: Real> RateErk<T> {
             xs[r] += acc[r];
             for c in 0..NC {
                 ss[r][c] += accs[r][c];
+            }
+        }
+    }
+
+    /// One classic RK4 step on the state and its sensitivities, all four stages' derivatives
+    /// live and summed in one pass (fastest where stack is plentiful).
+    #[cfg(not(any(target_arch = "arm", target_arch = "riscv32")))]
+    #[inline(always)]
+    fn rk4_step(xs: &mut [T; NX], ss: &mut [[T; NC]; NX], u: &[T; NU], p: &RateParams<T>, h: T) {
+        let half = h * T::of(0.5);
+        let (h6, h3) = (h * T::of(1.0 / 6.0), h * T::of(1.0 / 3.0));
+        let (k1, s1) = eval_val(xs, ss, u, p);
+        let (x2, t2) = axpy_state(xs, ss, half, &k1, &s1);
+        let (k2, s2) = eval_val(&x2, &t2, u, p);
+        let (x3, t3) = axpy_state(xs, ss, half, &k2, &s2);
+        let (k3, s3) = eval_val(&x3, &t3, u, p);
+        let (x4, t4) = axpy_state(xs, ss, h, &k3, &s3);
+        let (k4, s4) = eval_val(&x4, &t4, u, p);
+        for r in 0..NX {
+            xs[r] += h6 * k1[r] + h3 * k2[r] + h3 * k3[r] + h6 * k4[r];
+            for c in 0..NC {
+                ss[r][c] += h6 * s1[r][c] + h3 * s2[r][c] + h3 * s3[r][c] + h6 * s4[r][c];
             }
         }
     }
