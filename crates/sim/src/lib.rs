@@ -5,8 +5,11 @@
 //!
 //! - [`plant`]: the reference problem's plant (the 10-state model, RK4 with 10 steps per period,
 //!   quaternion re-normalised after each period).
-//! - [`nmpc`]: the NMPC controller built on `nanompc-ocp`, with per-phase timing.
-//! - [`scenario`]: named scenarios (hover, helix).
+//! - [`nmpc`]: the NMPC controller built on `nanompc-ocp`, with per-phase timing and the plain
+//!   or differential-flatness stage references ([`nmpc::ReferenceMode`]).
+//! - [`scenario`]: named scenarios (hover, steps, takeoff-cruise-land, helix, circle, figure-8,
+//!   the fast helix and figure-8) and trajectory files.
+//! - [`log`]: the per-step CSV log; [`summary`]: what the CLI prints and writes as JSON.
 
 #![warn(missing_docs)]
 
@@ -20,8 +23,9 @@ pub mod scenario;
 pub mod summary;
 
 pub use controller::{Command, Controller, StepStats};
+pub use nmpc::ReferenceMode;
 pub use plant::{Plant, RatePlant, State};
-pub use runner::{RunConfig, RunResult, run};
+pub use runner::{RunConfig, RunOptions, RunResult, run, run_with};
 pub use scenario::Scenario;
 
 /// The README's Rust example, compiled and run as a doctest.

@@ -1,4 +1,17 @@
 //! The NMPC controller: the `nanompc-ocp` RTI solver on the rate model, with per-phase timing.
+//!
+//! ## References
+//! At every control instant `t` the stages `j = 0..N` of the horizon get `yref_j` from the
+//! trajectory at `t + j dt` (`dt = tf / N`, the horizon's own grid, whatever the control period):
+//!
+//! - [`ReferenceMode::Plain`] (the paper's and BENCHMARK.md's): position and velocity from the
+//!   trajectory, hover attitude `[1, 0, 0, 0]`, thrust `m g`, zero body rates.
+//! - [`ReferenceMode::Flat`]: the differential-flatness reference of `nanompc_quad::flatness`:
+//!   attitude quaternion, velocity, thrust and body rates consistent with the trajectory's
+//!   acceleration, jerk and yaw. Each stage's quaternion takes the sign continuous with the stage
+//!   before it (`full_state_reference_after`), stage 0 continuous with the previous step's
+//!   stage 0, and the very first one with the measured attitude, so the cost never sees the
+//!   `q` / `-q` ambiguity.
 
 use crate::controller::{Command, Controller, StepStats};
 use crate::plant::State;
@@ -6,7 +19,8 @@ use nanompc_ocp::{
     AnyErk, Error, Integrator, IpmSettings, LsqCost, Model, Ocp, QpMethod, RtiSolver,
     SolverSettings, WarmStart,
 };
-use nanompc_quad::{NU, NX, RateErk, RateModel, RateParams, Vehicle};
+use nanompc_quad::flatness::full_state_reference_after;
+use nanompc_quad::{FlatRef, NU, NX, RateErk, RateModel, RateParams, Vehicle};
 use nanompc_traj::Trajectory;
 use std::time::Instant;
 
@@ -42,6 +56,31 @@ pub struct NmpcConfig {
     pub qp_method: QpMethod,
     /// How the integrator's sensitivities are computed.
     pub sensitivities: Sensitivities,
+    /// What the attitude, thrust and rate parts of the stage references are.
+    pub reference: ReferenceMode,
+    /// Control period in s; `None`: one shooting interval `tf / N`. A different period runs the
+    /// controller at that rate while the horizon keeps its own grid of `N` intervals of `tf / N`.
+    pub control_period_s: Option<f64>,
+}
+
+/// What the controller is asked to track besides position and velocity (module docs).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ReferenceMode {
+    /// Hover attitude, hover thrust `m g`, zero rates: the paper's and BENCHMARK.md's.
+    #[default]
+    Plain,
+    /// Attitude, thrust and body rates by differential flatness.
+    Flat,
+}
+
+impl ReferenceMode {
+    /// The name used in summaries and configuration files.
+    pub fn name(self) -> &'static str {
+        match self {
+            ReferenceMode::Plain => "plain",
+            ReferenceMode::Flat => "flat",
+        }
+    }
 }
 
 /// How the shooting intervals' Jacobians are computed.
@@ -121,12 +160,19 @@ impl NmpcConfig {
             qp_max_iter: 50,
             qp_method: QpMethod::Auto,
             sensitivities: Sensitivities::Structured,
+            reference: ReferenceMode::Plain,
+            control_period_s: None,
         }
     }
 
-    /// The control period: one shooting interval.
+    /// The shooting interval `tf / N` in s.
     pub fn dt(&self) -> f64 {
         self.tf_s / self.horizon as f64
+    }
+
+    /// The control period in s: [`NmpcConfig::control_period_s`], or one shooting interval.
+    pub fn period_s(&self) -> f64 {
+        self.control_period_s.unwrap_or_else(|| self.dt())
     }
 }
 
@@ -136,12 +182,21 @@ pub struct NmpcController {
     solver: RtiSolver<f64, RateModel, RateIntegrator, Vec<f64>, NX, NU>,
     config: NmpcConfig,
     initialized: bool,
+    /// Stage 0 of the previous step's flatness reference (quaternion sign continuity).
+    last_flat: Option<FlatRef>,
 }
 
 impl NmpcController {
     /// Builds the solver for `config`.
     pub fn new(config: NmpcConfig) -> Result<Self, Error> {
         let v = &config.vehicle;
+        if let Some(p) = config.control_period_s
+            && !(p > 0.0 && p.is_finite())
+        {
+            return Err(Error::InvalidSettings(
+                "control period: must be positive and finite",
+            ));
+        }
         let bad = Error::InvalidSettings("integrator: stages 1..=4 and steps >= 1");
         let integrator = match config.sensitivities {
             Sensitivities::Structured => RateIntegrator::Structured(
@@ -180,6 +235,7 @@ impl NmpcController {
             solver,
             config,
             initialized: false,
+            last_flat: None,
         })
     }
 
@@ -193,24 +249,58 @@ impl NmpcController {
         &self.solver
     }
 
-    /// Writes the stage references for a solve at time `t`: position and velocity from the
-    /// trajectory, hover attitude and hover thrust (the reference problem's plain reference).
-    fn set_references(&mut self, t: f64, reference: &dyn Trajectory) {
+    /// Writes the stage references for a solve at time `t` (module docs); `state` is the
+    /// measured state, whose attitude fixes the quaternion sign of the very first flat reference.
+    fn set_references(&mut self, t: f64, state: &State, reference: &dyn Trajectory) {
         let dt = self.config.dt();
-        let hover = self.config.vehicle.hover_thrust_n();
-        let xref = |s: nanompc_traj::Sample| {
-            [
-                s.pos[0], s.pos[1], s.pos[2], 1.0, 0.0, 0.0, 0.0, s.vel[0], s.vel[1], s.vel[2],
-            ]
-        };
         let n = self.config.horizon;
-        for j in 0..n {
-            let x = xref(reference.sample(t + j as f64 * dt));
-            // j < n always: no error possible.
-            let _ = self.solver.set_reference(j, &x, &[hover, 0.0, 0.0, 0.0]);
+        let v = self.config.vehicle;
+        let hover = v.hover_thrust_n();
+        match self.config.reference {
+            ReferenceMode::Plain => {
+                let xref = |s: nanompc_traj::Sample| {
+                    [
+                        s.pos[0], s.pos[1], s.pos[2], 1.0, 0.0, 0.0, 0.0, s.vel[0], s.vel[1],
+                        s.vel[2],
+                    ]
+                };
+                for j in 0..n {
+                    let x = xref(reference.sample(t + j as f64 * dt));
+                    // j < n always: no error possible.
+                    let _ = self.solver.set_reference(j, &x, &[hover, 0.0, 0.0, 0.0]);
+                }
+                self.solver
+                    .set_terminal_reference(&xref(reference.sample(t + n as f64 * dt)));
+            }
+            ReferenceMode::Flat => {
+                let (m, g) = (v.mass_kg, v.gravity_m_s2);
+                let seed = self.last_flat.unwrap_or(FlatRef {
+                    pos: state.pos,
+                    quat: state.quat,
+                    vel: state.vel,
+                    thrust_n: hover,
+                    rates_rad_s: [0.0; 3],
+                    free_fall: false,
+                });
+                let mut prev = full_state_reference_after(&seed, &reference.sample(t), m, g);
+                self.last_flat = Some(prev);
+                let _ = self.solver.set_reference(0, &prev.state(), &prev.input());
+                for j in 1..=n {
+                    let r = full_state_reference_after(
+                        &prev,
+                        &reference.sample(t + j as f64 * dt),
+                        m,
+                        g,
+                    );
+                    if j < n {
+                        let _ = self.solver.set_reference(j, &r.state(), &r.input());
+                    } else {
+                        self.solver.set_terminal_reference(&r.state());
+                    }
+                    prev = r;
+                }
+            }
         }
-        self.solver
-            .set_terminal_reference(&xref(reference.sample(t + n as f64 * dt)));
     }
 }
 
@@ -220,7 +310,7 @@ impl Controller for NmpcController {
     }
 
     fn period_s(&self) -> f64 {
-        self.config.dt()
+        self.config.period_s()
     }
 
     fn step(&mut self, t: f64, state: &State, reference: &dyn Trajectory) -> (Command, StepStats) {
@@ -230,7 +320,7 @@ impl Controller for NmpcController {
             self.solver.initialize(&x0, &[hover, 0.0, 0.0, 0.0]);
             self.initialized = true;
         }
-        self.set_references(t, reference);
+        self.set_references(t, state, reference);
         let t0 = Instant::now();
         let prep = self.solver.prepare();
         let t1 = Instant::now();

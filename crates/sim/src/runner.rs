@@ -3,6 +3,8 @@
 use crate::controller::{Command, Controller, StepStats};
 use crate::plant::{Plant, State};
 use crate::scenario::Scenario;
+use nanompc_quad::FlatRef;
+use nanompc_quad::flatness::full_state_reference_after;
 
 /// One control step of a run: the state measured at `t`, the command applied from `t` on.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -17,6 +19,10 @@ pub struct Row {
     pub pos_ref: [f64; 3],
     /// Reference velocity at `t` in m/s.
     pub vel_ref: [f64; 3],
+    /// The attitude the reference implies at `t` by differential flatness (`[qw, qx, qy, qz]`,
+    /// sign continuous along the run from the initial attitude): what a flat-reference
+    /// controller is asked to track, and what any controller must fly to follow the reference.
+    pub quat_ref: [f64; 4],
     /// Solver statistics of the step.
     pub stats: StepStats,
 }
@@ -36,6 +42,33 @@ impl Row {
 pub struct RunConfig {
     /// Length in s (the scenario's when `None`).
     pub duration_s: Option<f64>,
+}
+
+/// Options of [`run_with`]: [`RunConfig`] plus what the log's derived columns need.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RunOptions {
+    /// Length in s (the scenario's when `None`).
+    pub duration_s: Option<f64>,
+    /// Gravity in m/s^2 for the logged reference attitude (`Row::quat_ref`).
+    pub gravity_m_s2: f64,
+}
+
+impl Default for RunOptions {
+    fn default() -> Self {
+        Self {
+            duration_s: None,
+            gravity_m_s2: 9.81,
+        }
+    }
+}
+
+impl From<&RunConfig> for RunOptions {
+    fn from(c: &RunConfig) -> Self {
+        Self {
+            duration_s: c.duration_s,
+            ..Self::default()
+        }
+    }
 }
 
 /// A finished run.
@@ -60,24 +93,54 @@ pub fn run(
     scenario: &Scenario,
     cfg: &RunConfig,
 ) -> RunResult {
+    run_with(controller, plant, scenario, &cfg.into(), &mut |_, _| {})
+}
+
+/// Number of control steps of a run of `duration_s` at `period_s`.
+pub fn step_count(duration_s: f64, period_s: f64) -> usize {
+    (duration_s / period_s).round() as usize
+}
+
+/// Runs `controller` on `plant` through `scenario`, calling `progress(done, total)` after each
+/// control step.
+pub fn run_with(
+    controller: &mut dyn Controller,
+    plant: &mut dyn Plant,
+    scenario: &Scenario,
+    opts: &RunOptions,
+    progress: &mut dyn FnMut(usize, usize),
+) -> RunResult {
     let period = controller.period_s();
-    let duration = cfg.duration_s.unwrap_or(scenario.duration_s);
-    let steps = (duration / period).round() as usize;
+    let duration = opts.duration_s.unwrap_or(scenario.duration_s);
+    let steps = step_count(duration, period);
     let mut rows = Vec::with_capacity(steps);
+    let s0 = plant.state();
+    // The reference attitude is mass-independent: unit mass.
+    let mut att = FlatRef {
+        pos: s0.pos,
+        quat: s0.quat,
+        vel: s0.vel,
+        thrust_n: 0.0,
+        rates_rad_s: [0.0; 3],
+        free_fall: false,
+    };
     for k in 0..steps {
         let t = k as f64 * period;
         let state = plant.state();
         let (cmd, stats) = controller.step(t, &state, scenario.reference.as_ref());
         let r = scenario.reference.sample(t);
+        att = full_state_reference_after(&att, &r, 1.0, opts.gravity_m_s2);
         rows.push(Row {
             t,
             state,
             cmd,
             pos_ref: r.pos,
             vel_ref: r.vel,
+            quat_ref: att.quat,
             stats,
         });
         plant.advance(&cmd, period);
+        progress(k + 1, steps);
     }
     RunResult {
         scenario: scenario.name.clone(),

@@ -6,6 +6,15 @@ use crate::nmpc::NmpcConfig;
 use crate::runner::RunResult;
 use serde::Serialize;
 
+/// A length in m for text: 6 decimals, or 4 significant digits in e-notation below 0.1 mm.
+pub fn metres(x: f64) -> String {
+    if x != 0.0 && x.abs() < 1e-4 {
+        format!("{x:.3e}")
+    } else {
+        format!("{x:.6}")
+    }
+}
+
 /// The configuration part of a summary.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct ConfigSummary {
@@ -14,8 +23,12 @@ pub struct ConfigSummary {
     pub n: usize,
     /// Horizon in s.
     pub tf: f64,
-    /// Shooting interval and control period in s.
+    /// Shooting interval in s.
     pub dt: f64,
+    /// Control period in s (equal to `dt` unless a control rate was set).
+    pub control_period_s: f64,
+    /// Stage reference mode: `plain` (hover attitude and thrust) or `flat` (differential flatness).
+    pub reference: &'static str,
     /// Runge-Kutta stages.
     pub integrator_stages: usize,
     /// Runge-Kutta steps per interval.
@@ -24,6 +37,12 @@ pub struct ConfigSummary {
     pub warm_start: &'static str,
     /// Vehicle parameter set.
     pub vehicle: &'static str,
+    /// Vehicle mass in kg.
+    pub mass_kg: f64,
+    /// Thrust bounds `[min, max]` in N.
+    pub thrust_bounds_n: [f64; 2],
+    /// Body-rate bound in rad/s (symmetric).
+    pub rate_max_rad_s: f64,
     /// QP tolerance.
     pub qp_tol: f64,
     /// QP method in use (`condensed` or `riccati`).
@@ -41,10 +60,15 @@ impl ConfigSummary {
             n: c.horizon,
             tf: c.tf_s,
             dt: c.dt(),
+            control_period_s: c.period_s(),
+            reference: c.reference.name(),
             integrator_stages: c.rk_stages,
             integrator_steps: c.rk_steps,
             warm_start: c.warm_start.name(),
             vehicle: c.vehicle.name,
+            mass_kg: c.vehicle.mass_kg,
+            thrust_bounds_n: [c.vehicle.thrust_min_n, c.vehicle.thrust_max_n],
+            rate_max_rad_s: c.vehicle.rate_max_rad_s,
             qp_tol: c.qp_tol,
             qp_method: c.qp_method.resolve(c.horizon).name(),
             sensitivities: c.sensitivities.name(),
@@ -65,6 +89,8 @@ pub struct Summary {
     pub metrics: Metrics,
     /// Solver time of the very first step in microseconds.
     pub first_step_us: f64,
+    /// Start of the settled window of `rmse_pos_settled_m` in s.
+    pub settled_from_s: f64,
     /// The configuration that ran.
     pub config: ConfigSummary,
 }
@@ -81,6 +107,7 @@ impl Summary {
                 .first()
                 .map(|r| r.stats.solve_us)
                 .unwrap_or(f64::NAN),
+            settled_from_s: run.settled_from_s,
             config: ConfigSummary::of(config, plant),
         }
     }
@@ -104,17 +131,27 @@ impl Summary {
             c.warm_start,
             c.vehicle
         );
+        let _ = writeln!(
+            s,
+            "  reference              {}; control period {} s ({:.4} Hz)",
+            c.reference,
+            c.control_period_s,
+            1.0 / c.control_period_s
+        );
         let _ = writeln!(s, "  plant                  {}", c.plant);
         let _ = writeln!(s, "  control steps          {}", m.steps);
         let _ = writeln!(
             s,
-            "  position RMSE          {:.5} m  (t >= 5 s: {:.6} m)",
-            m.rmse_pos_m, m.rmse_pos_settled_m
+            "  position RMSE          {} m  (t >= {} s: {} m)",
+            metres(m.rmse_pos_m),
+            self.settled_from_s,
+            metres(m.rmse_pos_settled_m)
         );
         let _ = writeln!(
             s,
-            "  max / final error      {:.5} m / {:.6} m",
-            m.max_pos_err_m, m.final_pos_err_m
+            "  max / final error      {} m / {} m",
+            metres(m.max_pos_err_m),
+            metres(m.final_pos_err_m)
         );
         let _ = writeln!(
             s,

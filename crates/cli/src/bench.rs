@@ -1,0 +1,223 @@
+//! `nanompc bench`: the reference problem of BENCHMARK.md exactly (plain reference, unshifted
+//! warm start, the reference 27 g vehicle, N = 10, 20 or 50 over 1 s), repeated and timed.
+
+use crate::config::{QpArg, SensArg};
+use crate::error::CliError;
+use crate::{Ctx, w};
+use clap::{Args, ValueEnum};
+use nanompc_sim::log::write_csv;
+use nanompc_sim::nmpc::{NmpcConfig, NmpcController};
+use nanompc_sim::summary::Summary;
+use nanompc_sim::{RatePlant, RunConfig, RunResult, Scenario, run};
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+/// The closed loops of the reference problem.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum BenchScenario {
+    /// Climb from the ground to (0, 0, 1) m and hold it, 20 s.
+    Hover,
+    /// The reference helix: radius 1 m, 6 s per turn, climbing 0.1 m/s, 20 s.
+    Helix,
+}
+
+impl BenchScenario {
+    fn scenario(self) -> Scenario {
+        match self {
+            BenchScenario::Hover => Scenario::hover(),
+            BenchScenario::Helix => Scenario::helix(),
+        }
+    }
+}
+
+/// `nanompc bench`.
+#[derive(Args, Debug, Clone)]
+pub struct BenchArgs {
+    /// Shooting intervals N over tf = 1 s (the reference problem: 10, 20 or 50).
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..=400))]
+    pub horizon: u32,
+    /// Which closed loop of the reference problem to time.
+    #[arg(long, value_enum, default_value_t = BenchScenario::Helix)]
+    pub scenario: BenchScenario,
+    /// Repetitions of the whole 20 s closed loop; times are pooled over all of them.
+    #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u32).range(1..=10000))]
+    pub reps: u32,
+    /// QP method.
+    #[arg(long, value_enum, default_value_t = QpArg::Auto)]
+    pub qp: QpArg,
+    /// How the integrator's sensitivities are computed.
+    #[arg(long, value_enum, default_value_t = SensArg::Structured)]
+    pub sens: SensArg,
+    /// Print one JSON object instead of the text summary.
+    #[arg(long)]
+    pub json: bool,
+    /// Write DIR/log.csv (the first repetition) and DIR/summary.json.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+}
+
+/// acados' median time per RTI step on the reference problem (BENCHMARK.md), microseconds.
+fn acados_median_us(n: usize) -> Option<f64> {
+    match n {
+        10 => Some(65.0),
+        20 => Some(144.0),
+        50 => Some(434.0),
+        _ => None,
+    }
+}
+
+/// acados' helix RMSE over 20 s (BENCHMARK.md), m.
+fn acados_helix_rmse(n: usize) -> Option<f64> {
+    match n {
+        10 => Some(0.01423),
+        20 => Some(0.01265),
+        50 => Some(0.01219),
+        _ => None,
+    }
+}
+
+const REFERENCE_PLANT: &str =
+    "reference (rate model, RK4 x 10 per period, quaternion re-normalised)";
+
+fn fly(config: &NmpcConfig, scenario: &Scenario) -> Result<RunResult, CliError> {
+    let mut ctl = NmpcController::new(config.clone())
+        .map_err(|e| CliError::msg(format!("controller configuration: {e}")))?;
+    let mut plant = RatePlant::new(&config.vehicle, scenario.initial, 10);
+    Ok(run(
+        &mut ctl,
+        &mut plant,
+        scenario,
+        &RunConfig { duration_s: None },
+    ))
+}
+
+#[derive(serde::Serialize)]
+struct BenchReport {
+    #[serde(flatten)]
+    summary: Summary,
+    reps: u32,
+    acados_median_us: Option<f64>,
+    speedup_vs_acados: Option<f64>,
+    acados_helix_rmse_m: Option<f64>,
+}
+
+/// Runs `nanompc bench`.
+pub fn cmd_bench(a: &BenchArgs, ctx: &mut Ctx<'_>) -> Result<(), CliError> {
+    let n = a.horizon as usize;
+    let mut config = NmpcConfig::reference(n);
+    config.qp_method = a.qp.method();
+    config.sensitivities = a.sens.sensitivities();
+    let scenario = a.scenario.scenario();
+    // Every repetition is the same deterministic closed loop; only the times differ.
+    let mut pooled: Option<RunResult> = None;
+    for _ in 0..a.reps {
+        let r = fly(&config, &scenario)?;
+        match &mut pooled {
+            None => pooled = Some(r),
+            Some(p) => {
+                if let Some(bad) = p
+                    .rows
+                    .iter()
+                    .zip(&r.rows)
+                    .position(|(x, y)| x.state != y.state)
+                {
+                    return Err(CliError::msg(format!(
+                        "repetition diverged from the first at step {bad}: the closed loop is not deterministic"
+                    )));
+                }
+                p.rows.extend(r.rows);
+            }
+        }
+    }
+    let pooled = pooled.ok_or_else(|| CliError::msg("no repetition ran"))?;
+    let first = fly(&config, &scenario)?;
+    let mut summary = Summary::of(&pooled, &config, REFERENCE_PLANT);
+    // Tracking metrics are those of one run; times are pooled over all repetitions.
+    let one = Summary::of(&first, &config, REFERENCE_PLANT);
+    summary.metrics.steps = one.metrics.steps;
+    summary.metrics.rmse_pos_m = one.metrics.rmse_pos_m;
+    summary.metrics.rmse_pos_settled_m = one.metrics.rmse_pos_settled_m;
+    summary.metrics.max_pos_err_m = one.metrics.max_pos_err_m;
+    summary.metrics.final_pos_err_m = one.metrics.final_pos_err_m;
+    summary.metrics.failures = one.metrics.failures;
+    summary.metrics.qp_not_converged = one.metrics.qp_not_converged;
+    summary.first_step_us = one.first_step_us;
+    let acados = acados_median_us(n);
+    let report = BenchReport {
+        speedup_vs_acados: acados.map(|t| t / summary.metrics.solve_us.median),
+        acados_median_us: acados,
+        acados_helix_rmse_m: if a.scenario == BenchScenario::Helix {
+            acados_helix_rmse(n)
+        } else {
+            None
+        },
+        reps: a.reps,
+        summary,
+    };
+    if let Some(dir) = &a.out {
+        std::fs::create_dir_all(dir).map_err(|e| {
+            CliError::msg(format!("{}: cannot create directory: {e}", dir.display()))
+        })?;
+        let log = dir.join("log.csv");
+        let f = std::fs::File::create(&log).map_err(|e| crate::error::io_err(&log, e))?;
+        write_csv(&first, std::io::BufWriter::new(f)).map_err(|e| crate::error::io_err(&log, e))?;
+        let sj = dir.join("summary.json");
+        let text =
+            serde_json::to_string_pretty(&report).map_err(|e| CliError::msg(e.to_string()))?;
+        std::fs::write(&sj, text + "\n").map_err(|e| crate::error::io_err(&sj, e))?;
+    }
+    if a.json {
+        let text = serde_json::to_string(&report).map_err(|e| CliError::msg(e.to_string()))?;
+        return w(ctx.out, &(text + "\n"));
+    }
+    let m = &report.summary.metrics;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "reference problem (BENCHMARK.md), {} closed loop, N = {n}, {} reps x {} steps",
+        scenario.name, a.reps, m.steps
+    );
+    let _ = writeln!(
+        s,
+        "  {:<10} {:>10} {:>10} {:>10} {:>10}",
+        "phase [us]", "median", "mean", "p99", "max"
+    );
+    let ph = |v: &dyn Fn(&nanompc_sim::runner::Row) -> f64| {
+        nanompc_sim::metrics::TimeStats::of(&pooled.rows.iter().map(v).collect::<Vec<f64>>())
+    };
+    for (name, st) in [
+        ("prepare", ph(&|r| r.stats.prepare_us)),
+        ("feedback", ph(&|r| r.stats.feedback_us)),
+        ("rti step", m.solve_us),
+    ] {
+        let _ = writeln!(
+            s,
+            "  {:<10} {:>10.2} {:>10.2} {:>10.2} {:>10.2}",
+            name, st.median, st.mean, st.p99, st.max
+        );
+    }
+    let _ = writeln!(
+        s,
+        "  first step {:.1} us; QP iterations mean {:.2}, max {}",
+        report.summary.first_step_us, m.qp_iters_mean, m.qp_iters_max
+    );
+    let _ = writeln!(
+        s,
+        "  position RMSE {:.5} m (t >= 5 s: {:.6} m), failures {}",
+        m.rmse_pos_m, m.rmse_pos_settled_m, m.failures
+    );
+    if let (Some(t), Some(sp)) = (report.acados_median_us, report.speedup_vs_acados) {
+        let _ = write!(s, "  acados: {t:.0} us per RTI step -> {sp:.2}x faster");
+        match report.acados_helix_rmse_m {
+            Some(r) => {
+                let _ = writeln!(
+                    s,
+                    "; acados helix RMSE {r:.5} m ({:+.2} %)",
+                    100.0 * (m.rmse_pos_m / r - 1.0)
+                );
+            }
+            None => s.push('\n'),
+        }
+    }
+    w(ctx.out, &s)
+}

@@ -1,0 +1,432 @@
+//! # nanompc: the command line
+//!
+//! `sim`, `scenarios`, `config`, `plot`, `paper` and `bench` (README "Command line"). The logic
+//! lives here so tests call [`execute`] directly; `main.rs` only parses the arguments and maps
+//! errors to the exit code.
+//!
+//! - [`config`]: the TOML run configuration, presets, validation, the commented writer.
+//! - [`outputs`]: flying a resolved run; log, summary, configuration, figures, report.
+//! - [`paper`]: the paper's table.
+//! - [`bench`]: the reference problem of BENCHMARK.md.
+
+pub mod bench;
+pub mod config;
+pub mod error;
+pub mod outputs;
+pub mod paper;
+pub mod progress;
+
+use clap::{Args, Parser, Subcommand};
+use config::{
+    ConfigFile, Overrides, QpArg, ReferenceArg, RunSpec, ScenarioSpec, SensArg, WarmStartArg,
+};
+pub use error::CliError;
+use nanompc_sim::scenario;
+use progress::Progress;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// The command line.
+#[derive(Parser, Debug)]
+#[command(
+    name = "nanompc",
+    version,
+    about = "Embedded nonlinear MPC for nano quadrotors: simulate, plot, reproduce the paper, benchmark"
+)]
+pub struct Cli {
+    /// The subcommand.
+    #[command(subcommand)]
+    pub command: Cmd,
+}
+
+/// The subcommands.
+#[derive(Subcommand, Debug)]
+pub enum Cmd {
+    /// Fly a scenario or a trajectory file in closed loop and print a summary.
+    Sim(Box<SimArgs>),
+    /// List the scenarios with one-line descriptions.
+    Scenarios,
+    /// Print a commented configuration file (or check one and print it resolved).
+    Config(ConfigArgs),
+    /// Redraw the figures, animation and report of an output folder from its log.csv.
+    Plot(PlotArgs),
+    /// Run the paper's four experiments in the paper's settings and print its table.
+    Paper(PaperArgs),
+    /// Run the reference problem of BENCHMARK.md (the acados comparison) and report solver times.
+    Bench(bench::BenchArgs),
+}
+
+/// `nanompc sim`.
+#[derive(Args, Debug, Clone, Default)]
+pub struct SimArgs {
+    /// Scenario name (see --list) or a trajectory file (.csv: uav_trajectories or t,x,y,z[,yaw]).
+    /// Default: the configuration's scenario (the reference helix).
+    pub scenario: Option<String>,
+    /// List the scenarios and exit.
+    #[arg(long)]
+    pub list: bool,
+    /// Configuration file (TOML, see `nanompc config --default`); flags override it.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Base preset: default, reference (BENCHMARK.md) or paper.
+    #[arg(long, value_name = "NAME")]
+    pub preset: Option<String>,
+    /// Vehicle parameter set: reference (27 g), cf21 (27 g, 0.48 N), paper (42 g).
+    #[arg(long, value_name = "NAME")]
+    pub vehicle: Option<String>,
+    /// Vehicle mass in kg.
+    #[arg(long, value_name = "KG")]
+    pub mass: Option<f64>,
+    /// Lower thrust bound in N.
+    #[arg(long, value_name = "N")]
+    pub thrust_min: Option<f64>,
+    /// Upper thrust bound in N.
+    #[arg(long, value_name = "N")]
+    pub thrust_max: Option<f64>,
+    /// Body-rate bound in rad/s.
+    #[arg(long, value_name = "RAD_S")]
+    pub rate_max: Option<f64>,
+    /// Shooting intervals N.
+    #[arg(long)]
+    pub horizon: Option<usize>,
+    /// Horizon length tf in seconds.
+    #[arg(long, value_name = "S")]
+    pub tf: Option<f64>,
+    /// Control rate in Hz (default: one shooting interval, N / tf).
+    #[arg(long, value_name = "HZ")]
+    pub rate: Option<f64>,
+    /// Stage reference: plain (hover attitude, m g) or flat (differential flatness).
+    #[arg(long, value_enum)]
+    pub reference: Option<ReferenceArg>,
+    /// Runge-Kutta stages: 1 Euler, 2 midpoint, 3 Kutta, 4 classic RK4.
+    #[arg(long)]
+    pub rk_stages: Option<usize>,
+    /// Runge-Kutta steps per shooting interval.
+    #[arg(long)]
+    pub rk_steps: Option<usize>,
+    /// Warm start of each new step.
+    #[arg(long, value_enum)]
+    pub warm_start: Option<WarmStartArg>,
+    /// QP method.
+    #[arg(long, value_enum)]
+    pub qp: Option<QpArg>,
+    /// How the integrator's sensitivities are computed.
+    #[arg(long, value_enum)]
+    pub sens: Option<SensArg>,
+    /// QP tolerance.
+    #[arg(long)]
+    pub qp_tol: Option<f64>,
+    /// QP iteration limit.
+    #[arg(long)]
+    pub qp_max_iter: Option<usize>,
+    /// Length of the run in seconds (default: the scenario's).
+    #[arg(long, value_name = "S")]
+    pub duration: Option<f64>,
+    /// Plant integration steps per control period.
+    #[arg(long)]
+    pub substeps: Option<usize>,
+    #[command(flatten)]
+    pub output: OutputArgs,
+}
+
+/// Where the output goes.
+#[derive(Args, Debug, Clone, Default)]
+pub struct OutputArgs {
+    /// Print one JSON object instead of the text summary (no progress bar).
+    #[arg(long)]
+    pub json: bool,
+    /// Write DIR/log.csv, summary.json, config.toml, the figures (SVG, PNG), flight.gif and
+    /// report.md.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// With --out: write only log.csv, summary.json and config.toml.
+    #[arg(long)]
+    pub no_plots: bool,
+}
+
+/// `nanompc config`.
+#[derive(Args, Debug, Clone)]
+pub struct ConfigArgs {
+    /// Print the default configuration (the `default` preset).
+    #[arg(long)]
+    pub default: bool,
+    /// Print this preset instead: default, reference, paper.
+    #[arg(long, value_name = "NAME")]
+    pub preset: Option<String>,
+    /// With the printed configuration flying this scenario.
+    #[arg(long, value_name = "NAME")]
+    pub scenario: Option<String>,
+    /// Check this file and print it resolved (every value explicit).
+    pub file: Option<PathBuf>,
+}
+
+/// `nanompc plot`.
+#[derive(Args, Debug, Clone)]
+pub struct PlotArgs {
+    /// An output folder of `nanompc sim --out` (its log.csv; summary.json and config.toml when
+    /// present).
+    pub dir: PathBuf,
+}
+
+/// `nanompc paper`.
+#[derive(Args, Debug, Clone)]
+pub struct PaperArgs {
+    /// Write one folder per experiment (full outputs) and DIR/paper.md.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Print the table as JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// With --out: no figures, animation or reports.
+    #[arg(long)]
+    pub no_plots: bool,
+}
+
+/// Where a command writes and whether it may draw a progress bar.
+pub struct Ctx<'a> {
+    /// Standard output.
+    pub out: &'a mut dyn Write,
+    /// Whether a progress bar may be drawn on stderr (a terminal, and not `--json`).
+    pub interactive: bool,
+}
+
+impl std::fmt::Debug for Ctx<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Ctx")
+            .field("interactive", &self.interactive)
+            .finish()
+    }
+}
+
+fn w(out: &mut dyn Write, text: &str) -> Result<(), CliError> {
+    out.write_all(text.as_bytes())
+        .map_err(|e| CliError::msg(format!("stdout: {e}")))
+}
+
+/// Runs one command.
+pub fn execute(cli: &Cli, ctx: &mut Ctx<'_>) -> Result<(), CliError> {
+    match &cli.command {
+        Cmd::Sim(a) => cmd_sim(a, ctx),
+        Cmd::Scenarios => w(ctx.out, &scenario_list()),
+        Cmd::Config(a) => cmd_config(a, ctx),
+        Cmd::Plot(a) => cmd_plot(a, ctx),
+        Cmd::Paper(a) => cmd_paper(a, ctx),
+        Cmd::Bench(a) => bench::cmd_bench(a, ctx),
+    }
+}
+
+/// Parses `args` (the first is the program name) and runs the command.
+pub fn run_args<I, S>(args: I, ctx: &mut Ctx<'_>) -> Result<(), CliError>
+where
+    I: IntoIterator<Item = S>,
+    S: Into<std::ffi::OsString> + Clone,
+{
+    let cli = Cli::try_parse_from(args).map_err(|e| CliError::msg(e.to_string()))?;
+    execute(&cli, ctx)
+}
+
+/// The scenario list of `nanompc scenarios` and `sim --list`.
+pub fn scenario_list() -> String {
+    let mut s = String::from("scenarios (nanompc sim NAME):\n");
+    for n in scenario::NAMES {
+        s.push_str(&format!(
+            "  {n:<20} {}\n",
+            scenario::describe(n).unwrap_or("")
+        ));
+    }
+    s.push_str(&format!(
+        "  {:<20} {}\n",
+        "PATH.csv",
+        "a trajectory file: Crazyswarm uav_trajectories (Duration,x^0,...) or waypoints (t,x,y,z[,yaw])"
+    ));
+    s.push_str("presets (--preset NAME):\n");
+    for p in config::PRESETS {
+        s.push_str(&format!(
+            "  {p:<20} {}\n",
+            config::describe_preset(p).unwrap_or("")
+        ));
+    }
+    s
+}
+
+/// The scenario named by `arg`: a scenario name, or a path to a trajectory file.
+pub fn parse_scenario(arg: &str) -> Result<ScenarioSpec, CliError> {
+    if let Some(s) = ScenarioSpec::named(arg).filter(|_| arg != config::FILE_SCENARIO) {
+        return Ok(s);
+    }
+    let p = Path::new(arg);
+    let looks_like_file =
+        p.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv")) || p.exists();
+    if looks_like_file {
+        return Ok(ScenarioSpec::file(config::absolute(p)));
+    }
+    Err(CliError::msg(format!(
+        "unknown scenario `{arg}`: allowed {} or a path to a .csv trajectory file (nanompc scenarios)",
+        scenario::NAMES.join(", ")
+    )))
+}
+
+impl SimArgs {
+    /// The command line's overrides.
+    pub fn overrides(&self) -> Result<Overrides, CliError> {
+        Ok(Overrides {
+            preset: self.preset.clone(),
+            scenario: self.scenario.as_deref().map(parse_scenario).transpose()?,
+            vehicle: self.vehicle.clone(),
+            mass_kg: self.mass,
+            thrust_min_n: self.thrust_min,
+            thrust_max_n: self.thrust_max,
+            rate_max_rad_s: self.rate_max,
+            horizon: self.horizon,
+            tf_s: self.tf,
+            rate_hz: self.rate,
+            reference: self.reference,
+            rk_stages: self.rk_stages,
+            rk_steps: self.rk_steps,
+            warm_start: self.warm_start,
+            qp: self.qp,
+            sens: self.sens,
+            qp_tol: self.qp_tol,
+            qp_max_iter: self.qp_max_iter,
+            duration_s: self.duration,
+            substeps: self.substeps,
+        })
+    }
+
+    /// The resolved configuration of these arguments.
+    pub fn spec(&self) -> Result<RunSpec, CliError> {
+        let file = self.config.as_deref().map(ConfigFile::load).transpose()?;
+        RunSpec::resolve(file.as_ref(), &self.overrides()?)
+    }
+}
+
+fn cmd_sim(a: &SimArgs, ctx: &mut Ctx<'_>) -> Result<(), CliError> {
+    if a.list {
+        return w(ctx.out, &scenario_list());
+    }
+    let spec = a.spec()?;
+    let json = a.output.json;
+    let mut progress = Progress::new(ctx.interactive && !json);
+    let label = format!("{}: simulating", spec.scenario.name);
+    let o = outputs::fly(&spec, &mut progress, &label)?;
+    let files = match &a.output.out {
+        Some(dir) => outputs::write_outputs(dir, &o, !a.output.no_plots, &mut progress)?,
+        None => Vec::new(),
+    };
+    progress.finish();
+    if json {
+        let text = serde_json::to_string(&o.summary).map_err(|e| CliError::msg(e.to_string()))?;
+        return w(ctx.out, &(text + "\n"));
+    }
+    let mut text = o.summary.to_text();
+    text.push('\n');
+    if let Some(dir) = &a.output.out {
+        text.push_str(&format!(
+            "  wrote                  {} files to {}/ (report: {}/report.md)\n",
+            files.len(),
+            dir.display(),
+            dir.display()
+        ));
+    }
+    w(ctx.out, &text)
+}
+
+fn cmd_config(a: &ConfigArgs, ctx: &mut Ctx<'_>) -> Result<(), CliError> {
+    let preset = match (&a.preset, a.default) {
+        (Some(p), _) => Some(p.clone()),
+        (None, true) => Some("default".into()),
+        (None, false) => None,
+    };
+    let file = a.file.as_deref().map(ConfigFile::load).transpose()?;
+    if file.is_none() && preset.is_none() {
+        return Err(CliError::msg(
+            "nothing to print: give --default, --preset NAME or a FILE to check",
+        ));
+    }
+    let overrides = Overrides {
+        preset,
+        scenario: a.scenario.as_deref().map(parse_scenario).transpose()?,
+        ..Overrides::default()
+    };
+    let mut spec = RunSpec::resolve(file.as_ref(), &overrides)?;
+    let s = spec.build_scenario()?;
+    spec.record(&s);
+    w(ctx.out, &spec.to_toml())
+}
+
+fn cmd_plot(a: &PlotArgs, ctx: &mut Ctx<'_>) -> Result<(), CliError> {
+    let dir = &a.dir;
+    let log = dir.join(outputs::LOG);
+    if !log.exists() {
+        return Err(CliError::msg(format!(
+            "{}: no log to plot (run `nanompc sim ... --out {}` first)",
+            log.display(),
+            dir.display()
+        )));
+    }
+    let cfg = dir.join(outputs::CONFIG);
+    let spec = if cfg.exists() {
+        let f = ConfigFile::load(&cfg)?;
+        Some(RunSpec::resolve(Some(&f), &Overrides::default())?)
+    } else {
+        None
+    };
+    let sj = dir.join(outputs::SUMMARY);
+    let summary = if sj.exists() {
+        let text = std::fs::read_to_string(&sj).map_err(|e| error::io_err(&sj, e))?;
+        Some(
+            serde_json::from_str::<serde_json::Value>(&text)
+                .map_err(|e| CliError::msg(format!("{}: {e}", sj.display())))?,
+        )
+    } else {
+        None
+    };
+    let mut progress = Progress::new(ctx.interactive);
+    let files = outputs::plot_dir(dir, spec.as_ref(), summary.as_ref(), &mut progress)?;
+    progress.finish();
+    w(
+        ctx.out,
+        &format!(
+            "wrote {} files to {}/ (report: {}/report.md)\n",
+            files.len(),
+            dir.display(),
+            dir.display()
+        ),
+    )
+}
+
+fn cmd_paper(a: &PaperArgs, ctx: &mut Ctx<'_>) -> Result<(), CliError> {
+    let mut progress = Progress::new(ctx.interactive && !a.json);
+    let mut rows = Vec::new();
+    for name in scenario::PAPER {
+        let mut spec = RunSpec::preset("paper").expect("the paper preset exists");
+        spec.scenario = ScenarioSpec::named(name).expect("paper scenarios exist");
+        let o = outputs::fly(&spec, &mut progress, &format!("{name}: simulating"))?;
+        if let Some(dir) = &a.out {
+            outputs::write_outputs(&dir.join(name), &o, !a.no_plots, &mut progress)?;
+        }
+        rows.push(paper::PaperRow::of(&o));
+    }
+    progress.finish();
+    if let Some(dir) = &a.out {
+        let cmd = format!("nanompc paper --out {}", dir.display());
+        let md = dir.join("paper.md");
+        std::fs::write(&md, paper::paper_markdown(&rows, &cmd))
+            .map_err(|e| error::io_err(&md, e))?;
+    }
+    if a.json {
+        let text = serde_json::to_string(&rows).map_err(|e| CliError::msg(e.to_string()))?;
+        return w(ctx.out, &(text + "\n"));
+    }
+    let mut text = String::from(
+        "The paper's experiments (preset paper: 42 g, N = 10, tf = 1 s, 10 Hz, 20 s, ERK 4x3, plain reference)\n\n",
+    );
+    text.push_str(&paper::table_markdown(&rows));
+    if let Some(dir) = &a.out {
+        text.push_str(&format!(
+            "\nwrote {}/paper.md and one folder per experiment\n",
+            dir.display()
+        ));
+    }
+    w(ctx.out, &text)
+}

@@ -1,0 +1,270 @@
+//! Flying a resolved run and writing what it produced: log, summary, configuration, figures,
+//! animation and report.
+
+use crate::config::RunSpec;
+use crate::error::{CliError, io_err};
+use crate::progress::Progress;
+use nanompc_plot::{Figure, LogData, PlotOptions};
+use nanompc_sim::log::write_csv;
+use nanompc_sim::nmpc::NmpcController;
+use nanompc_sim::summary::Summary;
+use nanompc_sim::{RatePlant, RunOptions, RunResult, run_with};
+use serde_json::Value;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// A finished run with the exact configuration that produced it.
+#[derive(Debug)]
+pub struct Outcome {
+    /// The configuration, with the scenario's defaults recorded (every value explicit).
+    pub spec: RunSpec,
+    /// The per-step log.
+    pub run: RunResult,
+    /// The summary.
+    pub summary: Summary,
+}
+
+/// Flies `spec`; `progress` shows the control steps under `label`.
+pub fn fly(spec: &RunSpec, progress: &mut Progress, label: &str) -> Result<Outcome, CliError> {
+    let scenario = spec.build_scenario()?;
+    let mut spec = spec.clone();
+    spec.record(&scenario);
+    let config = spec.nmpc_config();
+    let mut ctl = NmpcController::new(config.clone())
+        .map_err(|e| CliError::msg(format!("controller configuration: {e}")))?;
+    let mut plant = RatePlant::new(&config.vehicle, scenario.initial, spec.plant.substeps);
+    let opts = RunOptions {
+        duration_s: None,
+        gravity_m_s2: config.vehicle.gravity_m_s2,
+    };
+    let run = run_with(&mut ctl, &mut plant, &scenario, &opts, &mut |d, t| {
+        progress.update(label, d, t)
+    });
+    let summary = Summary::of(&run, &config, &spec.plant_description());
+    Ok(Outcome { spec, run, summary })
+}
+
+/// File names written into an output folder.
+pub const LOG: &str = "log.csv";
+/// The summary.
+pub const SUMMARY: &str = "summary.json";
+/// The exact configuration.
+pub const CONFIG: &str = "config.toml";
+/// The report.
+pub const REPORT: &str = "report.md";
+
+fn write(path: &Path, bytes: &[u8]) -> Result<(), CliError> {
+    std::fs::write(path, bytes).map_err(|e| io_err(path, e))
+}
+
+/// Writes `DIR/log.csv`, `DIR/summary.json` and `DIR/config.toml`, then (with `plots`) every
+/// figure, the animation and `DIR/report.md`. Returns the files written.
+pub fn write_outputs(
+    dir: &Path,
+    o: &Outcome,
+    plots: bool,
+    progress: &mut Progress,
+) -> Result<Vec<PathBuf>, CliError> {
+    std::fs::create_dir_all(dir)
+        .map_err(|e| CliError::msg(format!("{}: cannot create directory: {e}", dir.display())))?;
+    let log = dir.join(LOG);
+    let mut csv = Vec::new();
+    write_csv(&o.run, &mut csv).map_err(|e| io_err(&log, e))?;
+    write(&log, &csv)?;
+    let sj = dir.join(SUMMARY);
+    let text =
+        serde_json::to_string_pretty(&o.summary).map_err(|e| CliError::msg(e.to_string()))?;
+    write(&sj, (text + "\n").as_bytes())?;
+    let cfg = dir.join(CONFIG);
+    write(&cfg, o.spec.to_toml().as_bytes())?;
+    let mut files = vec![log, sj, cfg];
+    if plots {
+        let summary = serde_json::to_value(&o.summary).map_err(|e| CliError::msg(e.to_string()))?;
+        files.extend(plot_dir(dir, Some(&o.spec), Some(&summary), progress)?);
+    }
+    Ok(files)
+}
+
+/// The plot settings of a run: title and the vehicle's input bounds.
+pub fn plot_options(title: &str, spec: Option<&RunSpec>) -> PlotOptions {
+    let mut o = PlotOptions::default().with_title(title);
+    if let Some(s) = spec {
+        o = o
+            .with_thrust_bounds_n(s.bounds.thrust_min_n, s.bounds.thrust_max_n)
+            .with_rate_bound_rad_s(s.bounds.rate_max_rad_s);
+    }
+    o
+}
+
+/// Draws every figure and the animation of `DIR/log.csv` and writes `DIR/report.md`, using the
+/// run's configuration (input bounds, title) and summary (report table) when given. Returns the
+/// files written, the report last.
+pub fn plot_dir(
+    dir: &Path,
+    spec: Option<&RunSpec>,
+    summary: Option<&Value>,
+    progress: &mut Progress,
+) -> Result<Vec<PathBuf>, CliError> {
+    let log = LogData::from_csv(dir.join(LOG))?;
+    let title = match (spec, summary) {
+        (Some(s), Some(v)) => format!(
+            "{} ({} reference)",
+            v["scenario"].as_str().unwrap_or(&s.scenario.name),
+            s.controller.reference.name()
+        ),
+        (Some(s), None) => s.scenario.name.clone(),
+        (None, Some(v)) => v["scenario"].as_str().unwrap_or("run").to_string(),
+        (None, None) => dir
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "run".into()),
+    };
+    let opts = plot_options(&title, spec);
+    let runs = [("", &log)];
+    let figures: Vec<Figure> = Figure::ALL
+        .into_iter()
+        .filter(|f| f.is_available(&runs))
+        .collect();
+    let total = figures.len() + 1;
+    let label = format!("{title}: plotting");
+    let mut files = Vec::new();
+    for (i, fig) in figures.iter().enumerate() {
+        progress.update(&label, i, total);
+        files.extend(nanompc_plot::write_figure(dir, *fig, &runs, &opts)?);
+    }
+    progress.update(&label, figures.len(), total);
+    files.push(nanompc_plot::write_animation(dir, &log, &opts)?);
+    progress.update(&label, total, total);
+    let rows = summary.map(report_rows).unwrap_or_default();
+    let mut md = nanompc_plot::report_markdown(dir, &format!("nanompc: {title}"), &rows, &files);
+    md.push_str("## Data\n\n");
+    for (f, what) in [
+        (LOG, "one row per control step"),
+        (SUMMARY, "the summary above as JSON"),
+        (
+            CONFIG,
+            "the exact configuration: `nanompc sim --config config.toml` runs it again",
+        ),
+    ] {
+        if dir.join(f).exists() {
+            let _ = writeln!(md, "- [{f}]({f}): {what}");
+        }
+    }
+    let report = dir.join(REPORT);
+    write(&report, md.as_bytes())?;
+    files.push(report);
+    Ok(files)
+}
+
+fn num(v: &Value, digits: usize) -> String {
+    if v.is_u64() || v.is_i64() {
+        return v.to_string();
+    }
+    match v.as_f64() {
+        Some(x) if x != 0.0 && x.abs() < 10f64.powi(-(digits.min(6) as i32) + 2) => {
+            format!("{x:.3e}")
+        }
+        Some(x) => format!("{x:.digits$}"),
+        None => match v {
+            Value::Null => "-".into(),
+            other => other.to_string(),
+        },
+    }
+}
+
+/// The report's summary table from a `summary.json` value (a `sim` or `bench` summary).
+pub fn report_rows(v: &Value) -> Vec<(String, String)> {
+    let c = &v["config"];
+    let s = |x: &Value| x.as_str().map(str::to_string).unwrap_or_else(|| num(x, 6));
+    let mut rows: Vec<(String, String)> = Vec::new();
+    let mut add = |k: &str, val: String| rows.push((k.to_string(), val));
+    add("scenario", s(&v["scenario"]));
+    add("controller", s(&v["controller"]));
+    if !c.is_null() {
+        add(
+            "vehicle",
+            format!(
+                "{} ({} kg; thrust [{}, {}] N; rates <= {} rad/s)",
+                s(&c["vehicle"]),
+                num(&c["mass_kg"], 4),
+                num(&c["thrust_bounds_n"][0], 3),
+                num(&c["thrust_bounds_n"][1], 3),
+                num(&c["rate_max_rad_s"], 3)
+            ),
+        );
+        add("stage reference", s(&c["reference"]));
+        add(
+            "horizon",
+            format!(
+                "N = {}, tf = {} s (dt = {} s)",
+                s(&c["N"]),
+                num(&c["tf"], 3),
+                num(&c["dt"], 4)
+            ),
+        );
+        add(
+            "control period",
+            format!("{} s", num(&c["control_period_s"], 4)),
+        );
+        add(
+            "integrator",
+            format!(
+                "ERK {} stages x {} steps",
+                s(&c["integrator_stages"]),
+                s(&c["integrator_steps"])
+            ),
+        );
+        add(
+            "solver",
+            format!(
+                "RTI, QP {} (tol {}), warm start {}, sensitivities {}",
+                s(&c["qp_method"]),
+                s(&c["qp_tol"]),
+                s(&c["warm_start"]),
+                s(&c["sensitivities"])
+            ),
+        );
+        add("plant", s(&c["plant"]));
+    }
+    add("control steps", s(&v["steps"]));
+    add("position RMSE (m)", num(&v["rmse_pos_m"], 6));
+    let from = v["settled_from_s"].as_f64().unwrap_or(5.0);
+    add(
+        &format!("settled position RMSE, t >= {from} s (m)"),
+        num(&v["rmse_pos_settled_m"], 6),
+    );
+    add("max position error (m)", num(&v["max_pos_err_m"], 6));
+    add("final position error (m)", num(&v["final_pos_err_m"], 6));
+    let t = &v["solve_us"];
+    add(
+        "solver time per step (us)",
+        format!(
+            "median {}, mean {}, p99 {}, max {}",
+            num(&t["median"], 1),
+            num(&t["mean"], 1),
+            num(&t["p99"], 1),
+            num(&t["max"], 1)
+        ),
+    );
+    add(
+        "prepare / feedback median (us)",
+        format!(
+            "{} / {}",
+            num(&v["prepare_us_median"], 1),
+            num(&v["feedback_us_median"], 1)
+        ),
+    );
+    add(
+        "QP iterations",
+        format!(
+            "mean {}, max {}",
+            num(&v["qp_iters_mean"], 2),
+            s(&v["qp_iters_max"])
+        ),
+    );
+    add(
+        "failures (QP not converged)",
+        format!("{} ({})", s(&v["failures"]), s(&v["qp_not_converged"])),
+    );
+    rows
+}
