@@ -137,6 +137,12 @@ impl Axis {
         if lo > hi {
             (lo, hi) = (0.0, 1.0);
         }
+        if lo >= 0.0 && hi > 0.0 && lo <= 0.25 * hi {
+            // Non-negative data reaching down towards zero (errors, times): the axis starts at
+            // zero and scales to the data, however small, so that a sub-millimetre error is not
+            // drawn as a flat line.
+            return Self::with_range(0.0, 1.05 * hi, target);
+        }
         let span = hi - lo;
         if span < min_span {
             let c = 0.5 * (lo + hi);
