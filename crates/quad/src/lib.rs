@@ -13,11 +13,15 @@
 
 pub mod attitude;
 pub mod flatness;
+pub mod mixer;
 pub mod params;
 pub mod rate_model;
 pub mod rate_sens;
+pub mod rigid_body;
 
 pub use flatness::{FlatRef, full_state_reference};
+pub use mixer::{Allocation, Mixer, Wrench};
 pub use params::Vehicle;
 pub use rate_model::{NU, NX, RateModel, RateParams};
 pub use rate_sens::RateErk;
+pub use rigid_body::{BodyInput, NX13, RigidBody, RigidBodyParams};

@@ -13,13 +13,20 @@
 
 #![warn(missing_docs)]
 
+pub mod baseline_geometric;
+pub mod baseline_pid;
+pub mod campaign;
 pub mod controller;
+pub mod disturbance;
 pub mod log;
 pub mod metrics;
 pub mod nmpc;
 pub mod plant;
+pub mod plant13;
+pub mod rate_loop;
 pub mod runner;
 pub mod scenario;
+pub mod sensors;
 pub mod summary;
 
 pub use controller::{Command, Controller, StepStats};
