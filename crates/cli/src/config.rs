@@ -10,6 +10,7 @@ use crate::error::CliError;
 use nanompc_ocp::{QpMethod, WarmStart};
 use nanompc_quad::Vehicle;
 use nanompc_sim::nmpc::{NmpcConfig, ReferenceMode, Sensitivities};
+use nanompc_sim::plant13::PlantConfig;
 use nanompc_sim::scenario::{self, Scenario};
 use nanompc_traj::{Circle, Figure8, Helix, RampIn, Step, Steps, TakeoffCruiseLand};
 use serde::Deserialize;
@@ -35,6 +36,24 @@ pub fn describe_preset(name: &str) -> Option<&'static str> {
         }
         _ => return None,
     })
+}
+
+/// The summary's description of the realistic plant `c` (flown from the ground).
+pub fn realistic_description(c: &PlantConfig) -> String {
+    let on = |b: bool| if b { "on" } else { "off" };
+    format!(
+        "realistic (13-state rigid body at {} Hz, vehicle {}; motor lag {}, rate loop {}, \
+         estimate noise {}, latency {} ms, wind {}, drag {}; from the ground, {} s take-off)",
+        c.physics_hz,
+        c.vehicle,
+        on(c.motor.lag),
+        on(c.rate_loop.enabled),
+        on(c.sensors.noise),
+        c.sensors.latency_ms,
+        on(c.wind.enabled),
+        on(c.drag.enabled),
+        nanompc_sim::campaign::TAKEOFF_S
+    )
 }
 
 /// The scenario name that flies a trajectory file (`[scenario] path`).
@@ -104,8 +123,12 @@ enum_arg!(
 enum_arg!(
     /// The simulated vehicle.
     PlantKind {
-        /// The 10-state rate model itself (body rates follow the command instantly), RK4.
+        /// The 10-state rate model itself (body rates follow the command instantly), RK4: the
+        /// controller's own model (`--plant ideal`).
         Rate => "rate",
+        /// The 13-state rigid body with motors, the firmware's rate loop, estimate noise and
+        /// latency, flown from the ground (`nanompc_sim::plant13`, docs/realism.md).
+        Realistic => "realistic",
     }
 );
 
@@ -710,6 +733,8 @@ pub struct Overrides {
     pub duration_s: Option<f64>,
     /// `--substeps`.
     pub substeps: Option<usize>,
+    /// `--plant` (`ideal` is [`PlantKind::Rate`]).
+    pub plant: Option<PlantKind>,
 }
 
 impl Overrides {
@@ -756,6 +781,7 @@ impl Overrides {
             "--duration",
         );
         add(self.substeps.is_some(), "plant.substeps", "--substeps");
+        add(self.plant.is_some(), "plant.kind", "--plant");
         add(self.scenario.is_some(), "scenario.name", "SCENARIO");
         k
     }
@@ -847,7 +873,7 @@ impl RunSpec {
             },
         };
         match name {
-            "default" => {}
+            "default" => s.plant.kind = PlantKind::Realistic,
             "reference" => {
                 s.controller.reference = ReferenceArg::Plain;
                 s.solver.warm_start = WarmStartArg::Keep;
@@ -878,7 +904,7 @@ impl RunSpec {
         }
     }
 
-    fn set_vehicle(&mut self, name: &str) -> Result<(), String> {
+    pub(crate) fn set_vehicle(&mut self, name: &str) -> Result<(), String> {
         let v = Vehicle::by_name(name).ok_or_else(|| {
             format!(
                 "unknown vehicle parameter set `{name}`: allowed {}",
@@ -1051,6 +1077,7 @@ impl RunSpec {
         set(&mut s.solver.qp_tol, cli.qp_tol);
         set(&mut s.solver.qp_max_iter, cli.qp_max_iter);
         set(&mut s.plant.substeps, cli.substeps);
+        set(&mut s.plant.kind, cli.plant);
         if let Some(sc) = &cli.scenario
             && (sc.name != s.scenario.name || sc.name == FILE_SCENARIO)
         {
@@ -1380,6 +1407,7 @@ impl RunSpec {
                 "reference (rate model, RK4 x {} per period, quaternion re-normalised)",
                 self.plant.substeps
             ),
+            PlantKind::Realistic => realistic_description(&PlantConfig::default()),
         }
     }
 
@@ -1632,7 +1660,8 @@ impl RunSpec {
         w.kv(
             "kind",
             &qs(self.plant.kind.name()),
-            "rate: the 10-state rate model (body rates follow the command)",
+            "realistic: 13-state rigid body, motors, rate loop, noise, latency, from the ground | \
+             rate: the 10-state rate model (body rates follow the command; --plant ideal)",
         );
         w.kv(
             "substeps",

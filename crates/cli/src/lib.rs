@@ -1,6 +1,7 @@
 //! # nanompc: the command line
 //!
-//! `sim`, `scenarios`, `config`, `plot`, `paper` and `bench` (README "Command line"). The logic
+//! `sim`, `scenarios`, `config`, `plot`, `paper`, `bench`, `compare`, `sweep` and `sweep-merge`
+//! (README "Command line"). The logic
 //! lives here so tests call [`execute`] directly; `main.rs` only parses the arguments and maps
 //! errors to the exit code.
 //!
@@ -8,8 +9,10 @@
 //! - [`outputs`]: flying a resolved run; log, summary, configuration, figures, report.
 //! - [`paper`]: the paper's table.
 //! - [`bench`]: the reference problem of BENCHMARK.md.
+//! - [`campaign`]: the realistic plant's controller comparison and robustness sweeps.
 
 pub mod bench;
+pub mod campaign;
 pub mod config;
 pub mod error;
 pub mod outputs;
@@ -18,7 +21,8 @@ pub mod progress;
 
 use clap::{Args, Parser, Subcommand};
 use config::{
-    ConfigFile, Overrides, QpArg, ReferenceArg, RunSpec, ScenarioSpec, SensArg, WarmStartArg,
+    ConfigFile, Overrides, PlantKind, QpArg, ReferenceArg, RunSpec, ScenarioSpec, SensArg,
+    WarmStartArg,
 };
 pub use error::CliError;
 use nanompc_sim::scenario;
@@ -54,6 +58,34 @@ pub enum Cmd {
     Paper(PaperArgs),
     /// Run the reference problem of BENCHMARK.md (the acados comparison) and report solver times.
     Bench(bench::BenchArgs),
+    /// Fly the NMPC, the Crazyflie's cascaded PID and a geometric controller on the realistic
+    /// plant (same noise draw) and print one table.
+    Compare(campaign::CompareArgs),
+    /// A randomised robustness campaign on the realistic plant (mass, inertia, thrust, wind,
+    /// noise, latency): success rate and error distribution per controller; shardable.
+    Sweep(campaign::SweepArgs),
+    /// Combine the CSV files of sweep shards into the result of one unsharded sweep.
+    SweepMerge(campaign::SweepMergeArgs),
+}
+
+/// `--plant`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum PlantArg {
+    /// The 13-state rigid body with motors, the firmware's rate loop, estimate noise and 10 ms
+    /// latency, flown from the ground by the campaign's NMPC (docs/realism.md).
+    Realistic,
+    /// The controller's own model (the 10-state rate model, `[plant] kind = "rate"`).
+    Ideal,
+}
+
+impl PlantArg {
+    /// The configuration's plant kind.
+    pub fn kind(self) -> PlantKind {
+        match self {
+            PlantArg::Realistic => PlantKind::Realistic,
+            PlantArg::Ideal => PlantKind::Rate,
+        }
+    }
 }
 
 /// `nanompc sim`.
@@ -122,9 +154,14 @@ pub struct SimArgs {
     /// Length of the run in seconds (default: the scenario's).
     #[arg(long, value_name = "S")]
     pub duration: Option<f64>,
-    /// Plant integration steps per control period.
+    /// Plant integration steps per control period (ideal plant).
     #[arg(long)]
     pub substeps: Option<usize>,
+    /// Plant: realistic (default; presets reference and paper: ideal) or ideal (the
+    /// controller's own model). The controller, vehicle, horizon and solver flags apply to the
+    /// ideal plant; the realistic plant flies the campaign's NMPC.
+    #[arg(long, value_enum)]
+    pub plant: Option<PlantArg>,
     #[command(flatten)]
     pub output: OutputArgs,
 }
@@ -198,7 +235,7 @@ impl std::fmt::Debug for Ctx<'_> {
     }
 }
 
-fn w(out: &mut dyn Write, text: &str) -> Result<(), CliError> {
+pub(crate) fn w(out: &mut dyn Write, text: &str) -> Result<(), CliError> {
     out.write_all(text.as_bytes())
         .map_err(|e| CliError::msg(format!("stdout: {e}")))
 }
@@ -212,6 +249,9 @@ pub fn execute(cli: &Cli, ctx: &mut Ctx<'_>) -> Result<(), CliError> {
         Cmd::Plot(a) => cmd_plot(a, ctx),
         Cmd::Paper(a) => cmd_paper(a, ctx),
         Cmd::Bench(a) => bench::cmd_bench(a, ctx),
+        Cmd::Compare(a) => campaign::cmd_compare(a, ctx),
+        Cmd::Sweep(a) => campaign::cmd_sweep(a, ctx),
+        Cmd::SweepMerge(a) => campaign::cmd_sweep_merge(a, ctx),
     }
 }
 
@@ -290,7 +330,37 @@ impl SimArgs {
             qp_max_iter: self.qp_max_iter,
             duration_s: self.duration,
             substeps: self.substeps,
+            plant: self.plant.map(PlantArg::kind),
         })
+    }
+
+    /// The flags that only the ideal plant's run uses (the realistic plant flies the campaign's
+    /// NMPC on its own vehicle).
+    pub fn ideal_only_flags(&self) -> Vec<&'static str> {
+        let mut v = Vec::new();
+        let mut add = |set: bool, flag| {
+            if set {
+                v.push(flag);
+            }
+        };
+        add(self.vehicle.is_some(), "--vehicle");
+        add(self.mass.is_some(), "--mass");
+        add(self.thrust_min.is_some(), "--thrust-min");
+        add(self.thrust_max.is_some(), "--thrust-max");
+        add(self.rate_max.is_some(), "--rate-max");
+        add(self.horizon.is_some(), "--horizon");
+        add(self.tf.is_some(), "--tf");
+        add(self.rate.is_some(), "--rate");
+        add(self.reference.is_some(), "--reference");
+        add(self.rk_stages.is_some(), "--rk-stages");
+        add(self.rk_steps.is_some(), "--rk-steps");
+        add(self.warm_start.is_some(), "--warm-start");
+        add(self.qp.is_some(), "--qp");
+        add(self.sens.is_some(), "--sens");
+        add(self.qp_tol.is_some(), "--qp-tol");
+        add(self.qp_max_iter.is_some(), "--qp-max-iter");
+        add(self.substeps.is_some(), "--substeps");
+        v
     }
 
     /// The resolved configuration of these arguments.
@@ -305,6 +375,16 @@ fn cmd_sim(a: &SimArgs, ctx: &mut Ctx<'_>) -> Result<(), CliError> {
         return w(ctx.out, &scenario_list());
     }
     let spec = a.spec()?;
+    if spec.plant.kind == PlantKind::Realistic {
+        let flags = a.ideal_only_flags();
+        if !flags.is_empty() {
+            return Err(CliError::msg(format!(
+                "{} set the ideal plant's controller; the realistic plant (the default) flies the \
+                 campaign's NMPC (docs/realism.md): add --plant ideal",
+                flags.join(", ")
+            )));
+        }
+    }
     let json = a.output.json;
     let mut progress = Progress::new(ctx.interactive && !json);
     let label = format!("{}: simulating", spec.scenario.name);

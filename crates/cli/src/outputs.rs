@@ -1,12 +1,14 @@
 //! Flying a resolved run and writing what it produced: log, summary, configuration, figures,
 //! animation and report.
 
-use crate::config::RunSpec;
+use crate::config::{PlantKind, RunSpec, realistic_description};
 use crate::error::{CliError, io_err};
 use crate::progress::Progress;
 use nanompc_plot::{Figure, LogData, PlotOptions};
+use nanompc_sim::campaign::{self, ControllerKind, ControllerSet};
 use nanompc_sim::log::write_csv;
 use nanompc_sim::nmpc::NmpcController;
+use nanompc_sim::plant13::PlantConfig;
 use nanompc_sim::summary::Summary;
 use nanompc_sim::{RatePlant, RunOptions, RunResult, run_with};
 use serde_json::Value;
@@ -24,11 +26,42 @@ pub struct Outcome {
     pub summary: Summary,
 }
 
+/// The seed of the realistic plant's random streams (wind, estimate and gyro noise) when none
+/// is given: the one of docs/realism.md's measurements.
+pub const DEFAULT_SEED: u64 = 1;
+
 /// Flies `spec`; `progress` shows the control steps under `label`.
+///
+/// On the realistic plant (`[plant] kind = "realistic"`, the default preset's) the scenario is
+/// flown from the ground ([`campaign::ground_start`], [`campaign::TAKEOFF_S`]) by the campaign's
+/// NMPC ([`ControllerSet::realistic`] for [`PlantConfig::default`]'s vehicle) on
+/// [`PlantConfig::default`], seed [`DEFAULT_SEED`]; the summary's configuration is that NMPC's.
 pub fn fly(spec: &RunSpec, progress: &mut Progress, label: &str) -> Result<Outcome, CliError> {
     let scenario = spec.build_scenario()?;
     let mut spec = spec.clone();
     spec.record(&scenario);
+    if spec.plant.kind == PlantKind::Realistic {
+        let pc = PlantConfig::default();
+        let cerr = |e: campaign::CampaignError| CliError::msg(format!("realistic plant: {e}"));
+        let vehicle = pc
+            .nominal_vehicle()
+            .map_err(|e| cerr(campaign::CampaignError::Plant(e)))?;
+        let set = ControllerSet::realistic(vehicle);
+        // The written configuration and the figures' bounds are the vehicle that flew.
+        spec.set_vehicle(&pc.vehicle).map_err(CliError::msg)?;
+        let sc = campaign::ground_start(scenario, campaign::TAKEOFF_S);
+        progress.update(label, 0, 1);
+        let o = campaign::run_one_with(ControllerKind::Nmpc, &set, &sc, &pc, DEFAULT_SEED)
+            .map_err(cerr)?;
+        progress.update(label, 1, 1);
+        let summary = Summary::of(&o.result, &set.nmpc, &realistic_description(&pc))
+            .with_crash(o.crash.map(|c| (c.t_s, c.reason.as_str())));
+        return Ok(Outcome {
+            spec,
+            run: o.result,
+            summary,
+        });
+    }
     let config = spec.nmpc_config();
     let mut ctl = NmpcController::new(config.clone())
         .map_err(|e| CliError::msg(format!("controller configuration: {e}")))?;
@@ -266,5 +299,19 @@ pub fn report_rows(v: &Value) -> Vec<(String, String)> {
         "failures (QP not converged)",
         format!("{} ({})", s(&v["failures"]), s(&v["qp_not_converged"])),
     );
+    if let Some(c) = v["crashed"].as_bool() {
+        add(
+            "crashed",
+            if c {
+                format!(
+                    "yes, at {} s ({})",
+                    num(&v["crash_t_s"], 3),
+                    s(&v["crash_reason"])
+                )
+            } else {
+                "no".into()
+            },
+        );
+    }
     rows
 }

@@ -168,6 +168,8 @@ fn config_round_trip_reproduces_the_run() {
     ok(&[
         "sim",
         "helix-fast",
+        "--plant",
+        "ideal",
         "--horizon",
         "12",
         "--reference",
@@ -352,7 +354,7 @@ fn trajectory_files_fly() {
         "t,x,y,z,yaw\n0,0,0,1,0\n2,1,0,1,0\n4,1,1,1,0.5\n6,0,1,1,1.0\n8,0,0,1,1.0\n",
     )
     .expect("write");
-    let v = json(&ok(&["sim", s(&wp), "--json"]));
+    let v = json(&ok(&["sim", s(&wp), "--plant", "ideal", "--json"]));
     assert_eq!(v["scenario"], "square");
     assert_eq!(v["failures"], 0);
     // 8 s of waypoints and 2 s of hold at 10 Hz; measured max error 7.3e-5 m (flat, shift).
@@ -363,7 +365,7 @@ fn trajectory_files_fly() {
     let cfg = dir.join("run.toml");
     std::fs::write(
         &cfg,
-        "[scenario]\nname = \"file\"\npath = \"square.csv\"\nduration_s = 9.0\n",
+        "[scenario]\nname = \"file\"\npath = \"square.csv\"\nduration_s = 9.0\n[plant]\nkind = \"rate\"\n",
     )
     .expect("write");
     let (a, b) = (dir.join("a"), dir.join("b"));
@@ -396,7 +398,7 @@ fn trajectory_files_fly() {
     let header = "Duration,x^0,x^1,x^2,x^3,x^4,x^5,x^6,x^7,y^0,y^1,y^2,y^3,y^4,y^5,y^6,y^7,\
 z^0,z^1,z^2,z^3,z^4,z^5,z^6,z^7,yaw^0,yaw^1,yaw^2,yaw^3,yaw^4,yaw^5,yaw^6,yaw^7";
     std::fs::write(&uav, format!("{header}\n{}\n", row.join(","))).expect("write");
-    let v = json(&ok(&["sim", s(&uav), "--json"]));
+    let v = json(&ok(&["sim", s(&uav), "--plant", "ideal", "--json"]));
     assert_eq!(
         (v["steps"].as_u64(), v["failures"].as_u64()),
         (Some(40), Some(0))
@@ -406,7 +408,7 @@ z^0,z^1,z^2,z^3,z^4,z^5,z^6,z^7,yaw^0,yaw^1,yaw^2,yaw^3,yaw^4,yaw^5,yaw^6,yaw^7"
 
 #[test]
 fn json_prints_the_summary_keys() {
-    let v = json(&ok(&["sim", "hover", "--json"]));
+    let v = json(&ok(&["sim", "hover", "--plant", "ideal", "--json"]));
     for k in [
         "scenario",
         "controller",
@@ -424,6 +426,9 @@ fn json_prints_the_summary_keys() {
         "qp_not_converged",
         "first_step_us",
         "settled_from_s",
+        "crashed",
+        "crash_t_s",
+        "crash_reason",
         "config",
     ] {
         assert!(v.get(k).is_some(), "missing {k}: {v}");
@@ -447,6 +452,17 @@ fn json_prints_the_summary_keys() {
         assert!(v["config"].get(k).is_some(), "missing config.{k}");
     }
     assert_eq!(v["steps"], 200);
+    assert_eq!(v["crashed"], false);
+    assert!(
+        v["crash_t_s"].is_null() && v["crash_reason"].is_null(),
+        "{v}"
+    );
+    assert!(
+        v["config"]["plant"]
+            .as_str()
+            .is_some_and(|p| p.starts_with("reference (rate model")),
+        "{v}"
+    );
     let b = json(&ok(&["bench", "--reps", "1", "--json"]));
     for k in [
         "reps",
@@ -470,6 +486,8 @@ fn flat_reference_reduces_the_settled_error_on_the_fast_helix() {
         let v = json(&ok(&[
             "sim",
             "helix-fast",
+            "--plant",
+            "ideal",
             "--reference",
             reference,
             "--json",
@@ -528,7 +546,7 @@ fn paper_runs_the_four_experiments_and_writes_the_table() {
 #[test]
 fn binary_prints_no_progress_bar_when_not_on_a_terminal() {
     let o = Command::new(env!("CARGO_BIN_EXE_nanompc"))
-        .args(["sim", "helix", "--duration", "2"])
+        .args(["sim", "helix", "--plant", "ideal", "--duration", "2"])
         .output()
         .expect("spawn");
     assert!(o.status.success());
@@ -538,4 +556,119 @@ fn binary_prints_no_progress_bar_when_not_on_a_terminal() {
         String::from_utf8_lossy(&o.stderr)
     );
     assert!(String::from_utf8_lossy(&o.stdout).contains("control steps          20"));
+}
+
+#[test]
+fn sim_flies_the_realistic_plant_by_default() {
+    let v = json(&ok(&["sim", "hover", "--json"]));
+    let plant = v["config"]["plant"].as_str().expect("plant");
+    assert!(plant.starts_with("realistic"), "{plant}");
+    assert_eq!(v["config"]["vehicle"], "cf21");
+    assert_eq!(v["crashed"], false);
+    assert!(
+        v["crash_t_s"].is_null() && v["crash_reason"].is_null(),
+        "{v}"
+    );
+    // 20 s of hover plus the 3 s take-off at 100 Hz.
+    assert_eq!(v["steps"], 2300);
+    assert!(
+        v["rmse_pos_settled_m"].as_f64().expect("settled") < 0.02,
+        "{v}"
+    );
+    let text = ok(&["sim", "hover"]);
+    assert!(text.contains("crashed                no"), "{text}");
+    // The ideal plant's controller flags are refused on the realistic plant, not ignored.
+    let e = err(&["sim", "hover", "--horizon", "12"]);
+    assert!(
+        e.contains("--horizon") && e.contains("--plant ideal"),
+        "{e}"
+    );
+    // The reference preset stays on the reference problem's plant.
+    let v = json(&ok(&["sim", "hover", "--preset", "reference", "--json"]));
+    let plant = v["config"]["plant"].as_str().expect("plant");
+    assert!(plant.starts_with("reference (rate model"), "{plant}");
+}
+
+#[test]
+fn compare_prints_the_three_controllers() {
+    let dir = tmp("compare");
+    let v = json(&ok(&["compare", "hover", "--json", "--out", s(&dir)]));
+    for c in ["nmpc", "pid", "geometric"] {
+        for k in [
+            "rmse_pos_m",
+            "max_pos_err_m",
+            "crashed",
+            "crash_t_s",
+            "solve_us",
+        ] {
+            assert!(v[c].get(k).is_some(), "{c}.{k}: {v}");
+        }
+        assert_eq!(v[c]["crashed"], false, "{c}");
+        assert!(dir.join(c).join("log.csv").exists(), "{c}");
+    }
+    let saved = std::fs::read_to_string(dir.join("compare.json")).expect("compare.json");
+    assert_eq!(json(&saved)["nmpc"]["steps"], v["nmpc"]["steps"]);
+    for f in ["trajectory_3d.svg", "position.svg", "position.png"] {
+        assert!(dir.join(f).exists(), "{f}");
+    }
+    let text = ok(&["compare", "hover"]);
+    for c in ["nmpc", "pid", "geometric"] {
+        assert!(text.contains(&format!("\n{c} ")), "{text}");
+    }
+}
+
+#[test]
+fn sharded_sweep_merges_to_the_unsharded_one() {
+    let dir = tmp("sweep");
+    let p = |n: &str| dir.join(n);
+    let full = ok(&[
+        "sweep",
+        "hover",
+        "--runs",
+        "6",
+        "--seed",
+        "3",
+        "--out",
+        s(&p("full.csv")),
+    ]);
+    assert!(
+        full.contains("success") && full.contains("wrote 18 rows"),
+        "{full}"
+    );
+    for (i, f) in [("0/2", "a.csv"), ("1/2", "b.csv")] {
+        ok(&[
+            "sweep",
+            "hover",
+            "--runs",
+            "6",
+            "--seed",
+            "3",
+            "--shard",
+            i,
+            "--out",
+            s(&p(f)),
+        ]);
+    }
+    let v = json(&ok(&[
+        "sweep-merge",
+        s(&p("b.csv")),
+        s(&p("a.csv")),
+        "--out",
+        s(&p("merged.csv")),
+        "--json",
+    ]));
+    let read = |n: &str| std::fs::read_to_string(p(n)).expect(n);
+    assert_eq!(read("merged.csv"), read("full.csv"));
+    assert_eq!(read("full.csv").lines().count(), 19);
+    for c in ["nmpc", "pid", "geometric"] {
+        assert_eq!(v[c]["runs"], 6, "{v}");
+        for k in ["crashes", "success_rate"] {
+            assert!(v[c][k].is_number(), "{c}.{k}");
+        }
+        for k in ["median", "p95", "max"] {
+            assert!(v[c]["rmse_pos_m"][k].is_number(), "{c}.rmse_pos_m.{k}");
+        }
+    }
+    let e = err(&["sweep", "hover", "--runs", "2", "--shard", "2/2"]);
+    assert!(e.contains("shard"), "{e}");
 }

@@ -4,12 +4,16 @@
 //! logging every control step; [`metrics`] turns the log into the summary the CLI prints.
 //!
 //! - [`plant`]: the reference problem's plant (the 10-state model, RK4 with 10 steps per period,
-//!   quaternion re-normalised after each period).
+//!   quaternion re-normalised after each period); [`plant13`]: the realistic 13-state plant
+//!   (motors, rate loop, disturbances, ground and crashes), `nanompc sim`'s default.
+//! - [`campaign`]: runs on the realistic plant: one run, the three-controller comparison of
+//!   `nanompc compare`, and the sharded robustness sweeps of `nanompc sweep` / `sweep-merge`.
 //! - [`nmpc`]: the NMPC controller built on `nanompc-ocp`, with per-phase timing and the plain
 //!   or differential-flatness stage references ([`nmpc::ReferenceMode`]).
 //! - [`scenario`]: named scenarios (hover, steps, takeoff-cruise-land, helix, circle, figure-8,
 //!   the fast helix and figure-8) and trajectory files.
-//! - [`log`]: the per-step CSV log; [`summary`]: what the CLI prints and writes as JSON.
+//! - [`log`]: the per-step CSV log; [`summary`]: what the CLI prints and writes as JSON
+//!   (metrics, crash, configuration).
 
 #![warn(missing_docs)]
 

@@ -45,6 +45,16 @@ pub trait Plant {
     fn state(&self) -> State;
     /// Applies `cmd` for `dt` seconds.
     fn advance(&mut self, cmd: &Command, dt: f64);
+    /// The state the controller is given (default: [`Plant::state`], exact and immediate). A
+    /// plant with an estimate of its own may return it here; the runner still logs the truth.
+    fn measured(&self) -> State {
+        self.state()
+    }
+    /// When the plant can fly no further (a crash), the time in s and why; the runner then
+    /// stops. Default: never.
+    fn halted(&self) -> Option<(f64, &'static str)> {
+        None
+    }
 }
 
 /// The reference problem's plant: the 10-state rate model itself, RK4 with `substeps` steps per

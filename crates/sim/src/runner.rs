@@ -102,7 +102,8 @@ pub fn step_count(duration_s: f64, period_s: f64) -> usize {
 }
 
 /// Runs `controller` on `plant` through `scenario`, calling `progress(done, total)` after each
-/// control step.
+/// control step. The controller is given [`Plant::measured`], the log holds [`Plant::state`];
+/// the run ends early when [`Plant::halted`] reports a crash.
 pub fn run_with(
     controller: &mut dyn Controller,
     plant: &mut dyn Plant,
@@ -125,9 +126,14 @@ pub fn run_with(
         free_fall: false,
     };
     for k in 0..steps {
+        if plant.halted().is_some() {
+            break;
+        }
         let t = k as f64 * period;
+        // The truth is logged (the metrics are on it); the controller gets the measurement.
         let state = plant.state();
-        let (cmd, stats) = controller.step(t, &state, scenario.reference.as_ref());
+        let measured = plant.measured();
+        let (cmd, stats) = controller.step(t, &measured, scenario.reference.as_ref());
         let r = scenario.reference.sample(t);
         att = full_state_reference_after(&att, &r, 1.0, opts.gravity_m_s2);
         rows.push(Row {

@@ -91,6 +91,12 @@ pub struct Summary {
     pub first_step_us: f64,
     /// Start of the settled window of `rmse_pos_settled_m` in s.
     pub settled_from_s: f64,
+    /// Whether the run ended in a crash (the realistic plant; never on the ideal one).
+    pub crashed: bool,
+    /// Crash time in s (`null` without a crash).
+    pub crash_t_s: Option<f64>,
+    /// Crash reason (`hard_landing`, `flipped`, `diverged`; `null` without a crash).
+    pub crash_reason: Option<&'static str>,
     /// The configuration that ran.
     pub config: ConfigSummary,
 }
@@ -108,8 +114,21 @@ impl Summary {
                 .map(|r| r.stats.solve_us)
                 .unwrap_or(f64::NAN),
             settled_from_s: run.settled_from_s,
+            crashed: false,
+            crash_t_s: None,
+            crash_reason: None,
             config: ConfigSummary::of(config, plant),
         }
+    }
+
+    /// The same summary recording a crash at `t_s` for `reason` (no change for `None`).
+    pub fn with_crash(mut self, crash: Option<(f64, &'static str)>) -> Self {
+        if let Some((t, reason)) = crash {
+            self.crashed = true;
+            self.crash_t_s = Some(t);
+            self.crash_reason = Some(reason);
+        }
+        self
     }
 
     /// A human-readable block of text.
@@ -168,11 +187,19 @@ impl Summary {
             "  QP iterations          mean {:.2}, max {}",
             m.qp_iters_mean, m.qp_iters_max
         );
-        let _ = write!(
+        let _ = writeln!(
             s,
             "  failures               {} (QP not converged: {})",
             m.failures, m.qp_not_converged
         );
+        match (self.crash_t_s, self.crash_reason) {
+            (Some(t), Some(r)) if self.crashed => {
+                let _ = write!(s, "  crashed                yes, at {t:.3} s ({r})");
+            }
+            _ => {
+                let _ = write!(s, "  crashed                no");
+            }
+        }
         s
     }
 }

@@ -1,0 +1,263 @@
+//! `nanompc compare`, `nanompc sweep` and `nanompc sweep-merge`: the realistic plant's
+//! three-controller comparison and robustness campaign (`nanompc_sim::campaign`,
+//! docs/realism.md).
+
+use crate::error::{CliError, io_err};
+use crate::outputs::DEFAULT_SEED;
+use crate::progress::Progress;
+use crate::{Ctx, w};
+use clap::Args;
+use nanompc_plot::{Figure, LogData, PlotOptions};
+use nanompc_sim::campaign::{
+    self, CampaignError, Comparison, ControllerSet, Shard, SweepConfig, SweepProgress, SweepRow,
+    SweepSummary,
+};
+use nanompc_sim::plant13::PlantConfig;
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::io::BufReader;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+/// `nanompc compare`.
+#[derive(Args, Debug, Clone)]
+pub struct CompareArgs {
+    /// Scenario name (see `nanompc scenarios`), flown from the ground.
+    pub scenario: String,
+    /// Seed of the plant's random streams (estimate and gyro noise), the same for all three.
+    #[arg(long, value_name = "S", default_value_t = DEFAULT_SEED)]
+    pub seed: u64,
+    /// Print one JSON object with keys nmpc, pid, geometric (each with the summary keys).
+    #[arg(long)]
+    pub json: bool,
+    /// Write DIR/compare.json, DIR/<controller>/log.csv and the overlaid 3-D trajectory and
+    /// position figures (DIR/trajectory_3d.{svg,png}, DIR/position.{svg,png}).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+}
+
+/// `nanompc sweep`.
+#[derive(Args, Debug, Clone)]
+pub struct SweepArgs {
+    /// Scenario name (see `nanompc scenarios`), flown from the ground.
+    pub scenario: String,
+    /// Number of randomised draws K (each flown by all three controllers).
+    #[arg(long, value_name = "K")]
+    pub runs: usize,
+    /// Seed S: the same seed gives the same draws and results on every machine.
+    #[arg(long, value_name = "S", default_value_t = DEFAULT_SEED)]
+    pub seed: u64,
+    /// Run only shard i of n (draws with index mod n = i), for a batch scheduler's array job.
+    #[arg(long, value_name = "i/n")]
+    pub shard: Option<String>,
+    /// Print the per-controller summary as one JSON object (no progress bar).
+    #[arg(long)]
+    pub json: bool,
+    /// Write one CSV row per run to FILE (for `nanompc sweep-merge`).
+    #[arg(long, value_name = "FILE.csv")]
+    pub out: Option<PathBuf>,
+}
+
+/// `nanompc sweep-merge`.
+#[derive(Args, Debug, Clone)]
+pub struct SweepMergeArgs {
+    /// The shards' CSV files (`nanompc sweep --shard i/n --out FILE.csv`).
+    #[arg(required = true, value_name = "FILE.csv")]
+    pub files: Vec<PathBuf>,
+    /// Write the merged rows to FILE (identical to an unsharded sweep's --out).
+    #[arg(long, value_name = "FILE.csv")]
+    pub out: Option<PathBuf>,
+    /// Print the per-controller summary as one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn cerr(e: CampaignError) -> CliError {
+    CliError::msg(e.to_string())
+}
+
+fn json_text<T: serde::Serialize>(v: &T) -> Result<String, CliError> {
+    serde_json::to_string(v)
+        .map(|t| t + "\n")
+        .map_err(|e| CliError::msg(e.to_string()))
+}
+
+/// `nanompc compare SCENARIO`.
+pub fn cmd_compare(a: &CompareArgs, ctx: &mut Ctx<'_>) -> Result<(), CliError> {
+    let sc = campaign::scenario(&a.scenario).map_err(cerr)?;
+    let pc = PlantConfig::default();
+    let mut progress = Progress::new(ctx.interactive && !a.json);
+    let label = format!("{}: comparing", a.scenario);
+    progress.update(&label, 0, 1);
+    let c = campaign::compare(&sc, &pc, a.seed).map_err(cerr)?;
+    progress.update(&label, 1, 1);
+    progress.finish();
+    let files = match &a.out {
+        Some(dir) => write_comparison(dir, &a.scenario, &c)?,
+        None => Vec::new(),
+    };
+    if a.json {
+        return w(ctx.out, &json_text(&c.summaries())?);
+    }
+    let mut text = format!(
+        "{}: nmpc, pid and geometric on the realistic plant (no wind), from the ground, seed {}\n",
+        a.scenario, a.seed
+    );
+    text.push_str(&c.to_text());
+    if let Some(dir) = &a.out {
+        let _ = writeln!(text, "wrote {} files to {}/", files.len(), dir.display());
+    }
+    w(ctx.out, &text)
+}
+
+/// Writes `DIR/compare.json`, `DIR/<controller>/log.csv` and the overlaid trajectory and
+/// position figures; returns the files written.
+fn write_comparison(dir: &Path, scenario: &str, c: &Comparison) -> Result<Vec<PathBuf>, CliError> {
+    std::fs::create_dir_all(dir)
+        .map_err(|e| CliError::msg(format!("{}: cannot create directory: {e}", dir.display())))?;
+    let mut files = Vec::new();
+    let cj = dir.join("compare.json");
+    let text =
+        serde_json::to_string_pretty(&c.summaries()).map_err(|e| CliError::msg(e.to_string()))?;
+    std::fs::write(&cj, text + "\n").map_err(|e| io_err(&cj, e))?;
+    files.push(cj);
+    let mut logs = Vec::new();
+    for r in c.runs() {
+        let sub = dir.join(r.summary.controller);
+        std::fs::create_dir_all(&sub).map_err(|e| io_err(&sub, e))?;
+        let log = sub.join(crate::outputs::LOG);
+        let mut csv = Vec::new();
+        nanompc_sim::log::write_csv(&r.result, &mut csv).map_err(|e| io_err(&log, e))?;
+        std::fs::write(&log, &csv).map_err(|e| io_err(&log, e))?;
+        logs.push((r.summary.controller, LogData::from_csv(&log)?));
+        files.push(log);
+    }
+    let runs: Vec<(&str, &LogData)> = logs.iter().map(|(n, l)| (*n, l)).collect();
+    let opts = PlotOptions::default().with_title(format!("{scenario}: nmpc, pid, geometric"));
+    for fig in [Figure::Trajectory3d, Figure::Position] {
+        if fig.is_available(&runs) {
+            files.extend(nanompc_plot::write_figure(dir, fig, &runs, &opts)?);
+        }
+    }
+    Ok(files)
+}
+
+/// `nanompc sweep SCENARIO --runs K`.
+pub fn cmd_sweep(a: &SweepArgs, ctx: &mut Ctx<'_>) -> Result<(), CliError> {
+    let sc = campaign::scenario(&a.scenario).map_err(cerr)?;
+    let mut cfg = SweepConfig::new(a.runs, a.seed);
+    if let Some(s) = &a.shard {
+        cfg.shard = Shard::parse(s).map_err(cerr)?;
+    }
+    let vehicle = cfg
+        .base
+        .nominal_vehicle()
+        .map_err(|e| cerr(CampaignError::Plant(e)))?;
+    let set = ControllerSet::realistic(vehicle);
+    let progress = Mutex::new(Progress::new(ctx.interactive && !a.json));
+    let label = match &a.shard {
+        Some(s) => format!("{}: sweep shard {s}", a.scenario),
+        None => format!("{}: sweep", a.scenario),
+    };
+    let report = |p: SweepProgress| {
+        if let Ok(mut bar) = progress.lock() {
+            bar.update(&label, p.done, p.total);
+        }
+    };
+    let rows = campaign::sweep(&sc, &set, &cfg, &report);
+    if let Ok(mut bar) = progress.lock() {
+        bar.finish();
+    }
+    let rows = rows.map_err(cerr)?;
+    if let Some(f) = &a.out {
+        write_rows(f, &rows)?;
+    }
+    let head = format!(
+        "{}: {} draws{} of the default envelope, seed {}, realistic plant from the ground\n",
+        a.scenario,
+        cfg.shard.indices(a.runs).len(),
+        match &a.shard {
+            Some(s) => format!(" of {} (shard {s})", a.runs),
+            None => String::new(),
+        },
+        a.seed
+    );
+    report_rows(ctx, &rows, a.json, &head, a.out.as_deref())
+}
+
+/// `nanompc sweep-merge FILE.csv...`.
+pub fn cmd_sweep_merge(a: &SweepMergeArgs, ctx: &mut Ctx<'_>) -> Result<(), CliError> {
+    let mut shards = Vec::with_capacity(a.files.len());
+    for f in &a.files {
+        let file = std::fs::File::open(f).map_err(|e| io_err(f, e))?;
+        let rows = campaign::read_csv(BufReader::new(file))
+            .map_err(|e| CliError::msg(format!("{}: {e}", f.display())))?;
+        shards.push(rows);
+    }
+    let rows = campaign::merge(&shards).map_err(cerr)?;
+    if let Some(f) = &a.out {
+        write_rows(f, &rows)?;
+    }
+    let head = format!("merged {} files\n", a.files.len());
+    report_rows(ctx, &rows, a.json, &head, a.out.as_deref())
+}
+
+fn write_rows(f: &Path, rows: &[SweepRow]) -> Result<(), CliError> {
+    if let Some(parent) = f.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).map_err(|e| io_err(parent, e))?;
+    }
+    let mut buf = Vec::new();
+    campaign::write_csv(rows, &mut buf).map_err(|e| io_err(f, e))?;
+    std::fs::write(f, buf).map_err(|e| io_err(f, e))
+}
+
+fn report_rows(
+    ctx: &mut Ctx<'_>,
+    rows: &[SweepRow],
+    json: bool,
+    head: &str,
+    out: Option<&Path>,
+) -> Result<(), CliError> {
+    let summary = campaign::summarize(rows);
+    if json {
+        return w(ctx.out, &json_text(&summary)?);
+    }
+    let mut text = head.to_string();
+    text.push_str(&sweep_table(&summary));
+    if let Some(f) = out {
+        let _ = writeln!(text, "wrote {} rows to {}", rows.len(), f.display());
+    }
+    w(ctx.out, &text)
+}
+
+/// The text table of a sweep's summary: success rate and RMSE distribution per controller.
+pub fn sweep_table(s: &BTreeMap<&'static str, SweepSummary>) -> String {
+    let mut t = format!(
+        "{:<10} {:>6} {:>8} {:>9} {:>12} {:>12} {:>12}\n",
+        "controller", "runs", "crashes", "success", "rmse_med_m", "rmse_p95_m", "rmse_max_m"
+    );
+    // Table order: nmpc, pid, geometric, then anything else.
+    let mut keys: Vec<&&str> = s.keys().collect();
+    let rank = |k: &str| match k {
+        "nmpc" => 0,
+        "pid" => 1,
+        "geometric" => 2,
+        _ => 3,
+    };
+    keys.sort_by_key(|k| (rank(k), **k));
+    for k in keys {
+        let v = &s[*k];
+        let _ = writeln!(
+            t,
+            "{:<10} {:>6} {:>8} {:>8.1}% {:>12.4} {:>12.4} {:>12.4}",
+            k,
+            v.runs,
+            v.crashes,
+            100.0 * v.success_rate,
+            v.rmse_pos_m.median,
+            v.rmse_pos_m.p95,
+            v.rmse_pos_m.max
+        );
+    }
+    t
+}
