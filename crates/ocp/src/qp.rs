@@ -242,7 +242,7 @@ pub struct IpmWork<'a, T> {
 
 /// The number of `T`s [`IpmWork`] needs for `n` variables.
 pub const fn ipm_work_len(n: usize) -> usize {
-    9 * n + packed_len(n)
+    ipm_vectors_len(n) + packed_len(n)
 }
 
 impl<'a, T> IpmWork<'a, T> {
@@ -251,16 +251,19 @@ impl<'a, T> IpmWork<'a, T> {
         if buf.len() < ipm_work_len(n) {
             return Err(QpError::Dimension);
         }
-        let (z, r) = buf.split_at_mut(n);
-        let (lam, r) = r.split_at_mut(n);
-        let (nu, r) = r.split_at_mut(n);
-        let (s, r) = r.split_at_mut(n);
-        let (t, r) = r.split_at_mut(n);
-        let (dz, r) = r.split_at_mut(n);
-        let (dz_aff, r) = r.split_at_mut(n);
-        let (rd, r) = r.split_at_mut(n);
-        let (diag, r) = r.split_at_mut(n);
-        let (l, _) = r.split_at_mut(packed_len(n));
+        let (vectors, rest) = buf.split_at_mut(ipm_vectors_len(n));
+        let IpmVectors {
+            z,
+            lam,
+            nu,
+            s,
+            t,
+            dz,
+            dz_aff,
+            rd,
+            diag,
+        } = IpmVectors::from_slice(n, vectors)?;
+        let (l, _) = rest.split_at_mut(packed_len(n));
         Ok(Self {
             z,
             lam,
