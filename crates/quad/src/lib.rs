@@ -14,6 +14,7 @@
 pub mod attitude;
 pub mod flatness;
 pub mod mixer;
+pub mod obstacles;
 pub mod params;
 pub mod rate_model;
 pub mod rate_sens;
@@ -21,6 +22,7 @@ pub mod rigid_body;
 
 pub use flatness::{FlatRef, full_state_reference};
 pub use mixer::{Allocation, Mixer, Wrench};
+pub use obstacles::{Obstacle, Shape, Wall};
 pub use params::Vehicle;
 pub use rate_model::{NU, NX, RateModel, RateParams};
 pub use rate_sens::RateErk;
