@@ -55,6 +55,7 @@
 #![warn(missing_docs)]
 
 pub mod condensing;
+pub mod constraints;
 pub mod dual;
 pub mod integrator;
 pub mod linalg;
@@ -66,6 +67,7 @@ pub mod riccati;
 pub mod rti;
 pub mod status;
 
+pub use constraints::{NoConstraints, PathConstraints};
 pub use dual::Dual;
 pub use integrator::{AnyErk, ButcherTableau, Erk, Integrator};
 pub use model::Model;
@@ -74,6 +76,6 @@ pub use qp::{IpmSettings, QpInfo, QpStatus};
 pub use real::{Real, Scalar};
 pub use rti::{
     CondensedQp, QpMethod, RtiSolver, SolveInfo, SolverSettings, WarmStart, buffer_len,
-    buffer_len_for,
+    buffer_len_constrained, buffer_len_for,
 };
 pub use status::{Error, Status};

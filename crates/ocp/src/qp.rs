@@ -96,6 +96,8 @@ pub struct QpInfo<T> {
     /// Final KKT residual: the largest of `|H z + g - lam + nu|_inf / (1 + |g|_inf)`, the
     /// complementarity products and the slack residuals.
     pub kkt: T,
+    /// The largest soft slack of the general rows (0 without rows).
+    pub slack_max: T,
 }
 
 /// A box QP; slices of length at least `n` (`h`: `packed_len(n)`).
@@ -121,8 +123,26 @@ pub trait KktSystem<T: Real> {
     fn grad(&mut self, z: &[T], out: &mut [T]);
     /// Factorises `H + diag(d)` (`d` empty: `H` itself); `false` if it is not positive definite.
     fn factor(&mut self, d: &[T]) -> bool;
-    /// Overwrites `x` with `(H + diag(d))^{-1} x` for the `d` of the last successful `factor`.
+    /// Overwrites `x` with `(H + diag(d))^{-1} x` for the `d` of the last successful `factor`
+    /// (with rows: `(H + diag(d) + G' diag(w) G)^{-1} x` after [`KktSystem::factor_rows`]).
     fn solve(&mut self, x: &mut [T]);
+    /// Number of general rows `G` the system holds (default: none).
+    fn rows(&self) -> usize {
+        0
+    }
+    /// Factorises `H + diag(d) + G' diag(w) G`; the default (no rows) ignores `w`.
+    fn factor_rows(&mut self, d: &[T], w: &[T]) -> bool {
+        let _ = w;
+        self.factor(d)
+    }
+    /// `out = G z` (`out` has [`KktSystem::rows`] entries).
+    fn rows_mul(&mut self, z: &[T], out: &mut [T]) {
+        let _ = (z, out);
+    }
+    /// `out += G' v`.
+    fn rows_tmul_add(&mut self, v: &[T], out: &mut [T]) {
+        let _ = (v, out);
+    }
 }
 
 /// A dense QP: packed `H`, gradient `g`, and a packed factor buffer.
@@ -136,6 +156,27 @@ pub struct DenseKkt<'a, T> {
     pub g: &'a [T],
     /// Factor storage, `packed_len(n)`.
     pub l: &'a mut [T],
+    /// General rows: `m` rows of `G`, row-major (`m n` numbers); empty for none.
+    pub g_rows: &'a [T],
+    /// Number of rows in `g_rows`.
+    pub m: usize,
+    /// Scratch for `H + G' diag(w) G` (`packed_len(n)`); needed only with rows.
+    pub hw: &'a mut [T],
+}
+
+impl<'a, T> DenseKkt<'a, T> {
+    /// A dense QP without general rows.
+    pub fn new(n: usize, h: &'a [T], g: &'a [T], l: &'a mut [T]) -> Self {
+        Self {
+            n,
+            h,
+            g,
+            l,
+            g_rows: &[],
+            m: 0,
+            hw: &mut [],
+        }
+    }
 }
 
 impl<T: Real> KktSystem<T> for DenseKkt<'_, T> {
@@ -153,6 +194,59 @@ impl<T: Real> KktSystem<T> for DenseKkt<'_, T> {
     }
     fn solve(&mut self, x: &mut [T]) {
         cholesky_solve_packed(self.n, self.l, x);
+    }
+    fn rows(&self) -> usize {
+        self.m
+    }
+    fn factor_rows(&mut self, d: &[T], w: &[T]) -> bool {
+        let n = self.n;
+        if self.m == 0 || w.is_empty() {
+            return self.factor(d);
+        }
+        if self.hw.len() < packed_len(n) || self.g_rows.len() < self.m * n {
+            return false;
+        }
+        self.hw[..packed_len(n)].copy_from_slice(&self.h[..packed_len(n)]);
+        for (j, &wj) in w.iter().enumerate().take(self.m) {
+            if wj == T::ZERO {
+                continue;
+            }
+            let row = &self.g_rows[j * n..(j + 1) * n];
+            let mut p = 0;
+            for i in 0..n {
+                let gi = wj * row[i];
+                if gi != T::ZERO {
+                    for k in 0..=i {
+                        self.hw[p + k] += gi * row[k];
+                    }
+                }
+                p += i + 1;
+            }
+        }
+        cholesky_packed(n, self.hw, d, self.l)
+    }
+    fn rows_mul(&mut self, z: &[T], out: &mut [T]) {
+        let n = self.n;
+        for (j, o) in out.iter_mut().enumerate().take(self.m) {
+            let row = &self.g_rows[j * n..(j + 1) * n];
+            let mut acc = T::ZERO;
+            for i in 0..n {
+                acc += row[i] * z[i];
+            }
+            *o = acc;
+        }
+    }
+    fn rows_tmul_add(&mut self, v: &[T], out: &mut [T]) {
+        let n = self.n;
+        for (j, &vj) in v.iter().enumerate().take(self.m) {
+            if vj == T::ZERO {
+                continue;
+            }
+            let row = &self.g_rows[j * n..(j + 1) * n];
+            for i in 0..n {
+                out[i] += vj * row[i];
+            }
+        }
     }
 }
 
@@ -345,12 +439,7 @@ pub fn solve_box_qp<T: Real>(
         }
         g_max = g_max.max(gi.abs());
     }
-    let mut sys = DenseKkt {
-        n,
-        h: qp.h,
-        g: qp.g,
-        l: &mut *w.l,
-    };
+    let mut sys = DenseKkt::new(n, qp.h, qp.g, &mut *w.l);
     let mut v = IpmVectors {
         z: &mut *w.z,
         lam: &mut *w.lam,
@@ -384,6 +473,189 @@ pub fn solve_box_ipm<T: Real, K: KktSystem<T>>(
     settings: &IpmSettings<T>,
     warm: bool,
 ) -> Result<QpInfo<T>, QpError> {
+    solve_ipm(sys, lb, ub, None, g_scale, w, settings, warm)
+}
+
+/// Soft general inequality rows of a QP, `c_j + (G z)_j <= s_j`, `s_j >= 0`, with the slack cost
+/// `l1_j s_j + 0.5 l2_j s_j^2`; `G` is applied through [`KktSystem::rows_mul`] and
+/// [`KktSystem::rows_tmul_add`]. Rows with `on_j == 0` are ignored. Every slice is at least
+/// `m` long.
+#[derive(Debug)]
+pub struct SoftRows<'a, T> {
+    /// Number of rows.
+    pub m: usize,
+    /// Constant part `c` of each row.
+    pub c: &'a [T],
+    /// Linear slack weights.
+    pub l1: &'a [T],
+    /// Quadratic slack weights.
+    pub l2: &'a [T],
+    /// 1 for a row that applies, 0 for one that does not.
+    pub on: &'a [T],
+    /// Multipliers of the rows.
+    pub mu: &'a mut [T],
+    /// Row slacks `s_j - c_j - (G z)_j >= 0`.
+    pub t: &'a mut [T],
+    /// Soft slacks `s_j >= 0` (the violation the solution allows).
+    pub sig: &'a mut [T],
+    /// Multipliers of `s_j >= 0`.
+    pub pi: &'a mut [T],
+    /// Newton weights of the rows (`G' diag(omega) G` is added to the Newton matrix).
+    pub omega: &'a mut [T],
+    /// `G z` of the current iterate.
+    pub gz: &'a mut [T],
+    /// `G dz_aff` of the affine direction.
+    pub gz_aff: &'a mut [T],
+    /// Scratch: `G dz` and right-hand-side weights.
+    pub tmp: &'a mut [T],
+}
+
+/// The number of `T`s the iterate vectors of [`SoftRows`] take for `m` rows.
+pub const fn soft_rows_len(m: usize) -> usize {
+    8 * m
+}
+
+impl<'a, T> SoftRows<'a, T> {
+    /// The rows `c`, `l1`, `l2`, `on` with their iterate vectors carved out of `buf` (at least
+    /// [`soft_rows_len`]`(m)` numbers).
+    pub fn from_slice(
+        m: usize,
+        c: &'a [T],
+        l1: &'a [T],
+        l2: &'a [T],
+        on: &'a [T],
+        buf: &'a mut [T],
+    ) -> Result<Self, QpError> {
+        if buf.len() < soft_rows_len(m)
+            || c.len() < m
+            || l1.len() < m
+            || l2.len() < m
+            || on.len() < m
+        {
+            return Err(QpError::Dimension);
+        }
+        let (mu, r) = buf.split_at_mut(m);
+        let (t, r) = r.split_at_mut(m);
+        let (sig, r) = r.split_at_mut(m);
+        let (pi, r) = r.split_at_mut(m);
+        let (omega, r) = r.split_at_mut(m);
+        let (gz, r) = r.split_at_mut(m);
+        let (gz_aff, r) = r.split_at_mut(m);
+        let (tmp, _) = r.split_at_mut(m);
+        Ok(Self {
+            m,
+            c,
+            l1,
+            l2,
+            on,
+            mu,
+            t,
+            sig,
+            pi,
+            omega,
+            gz,
+            gz_aff,
+            tmp,
+        })
+    }
+
+    /// The largest soft slack of the rows that apply (0 without rows).
+    pub fn slack_max(&self) -> T
+    where
+        T: Real,
+    {
+        let mut s = T::ZERO;
+        for j in 0..self.m {
+            if self.on[j] != T::ZERO {
+                s = s.max(self.sig[j]);
+            }
+        }
+        s
+    }
+}
+
+/// One soft row at the current iterate: multiplier `mu`, row slack `t`, soft slack `sig` and its
+/// multiplier `pi`, weights, primal residual `rp = c + G z - sig + t` and slack stationarity
+/// residual `rs = l1 + l2 sig - mu - pi`.
+#[derive(Clone, Copy)]
+struct Row<T> {
+    mu: T,
+    t: T,
+    sig: T,
+    pi: T,
+    l2: T,
+    rp: T,
+    rs: T,
+}
+
+/// Directions of one row: `(dmu, dt, dsig, dpi)`.
+type RowDirs<T> = (T, T, T, T);
+
+impl<T: Real> Row<T> {
+    /// `Sigma = l2 + pi / sig`, the slack's Newton curvature.
+    #[inline(always)]
+    fn curv(&self) -> T {
+        self.l2 + self.pi / self.sig
+    }
+    /// The Newton weight `omega = 1 / (1 / Sigma + t / mu)`.
+    #[inline(always)]
+    fn omega(&self) -> T {
+        T::ONE / (T::ONE / self.curv() + self.t / self.mu)
+    }
+    /// `rho` of the reduced system for complementarity targets `km` (of `mu t`) and `kp` (of
+    /// `pi sig`): `dmu = omega (G dz + rho)`.
+    #[inline(always)]
+    fn rho(&self, km: T, kp: T) -> T {
+        let e = -self.rs + kp / self.sig;
+        self.rp - e / self.curv() + km / self.mu
+    }
+    /// All directions for `G dz = gdz`.
+    #[inline(always)]
+    fn dirs(&self, omega: T, gdz: T, km: T, kp: T) -> RowDirs<T> {
+        let sc = self.curv();
+        let e = -self.rs + kp / self.sig;
+        let rho = self.rp - e / sc + km / self.mu;
+        let dmu = omega * (gdz + rho);
+        let dsig = (dmu + e) / sc;
+        let dpi = (kp - self.pi * dsig) / self.sig;
+        let dt = (km - self.t * dmu) / self.mu;
+        (dmu, dt, dsig, dpi)
+    }
+    /// Largest step `<= alpha` keeping `mu, t, sig, pi` positive.
+    #[inline(always)]
+    fn max_step(&self, alpha: T, d: RowDirs<T>) -> T {
+        let a = max_step(max_step(alpha, self.mu, d.0), self.t, d.1);
+        max_step(max_step(a, self.sig, d.2), self.pi, d.3)
+    }
+}
+
+fn row_at<T: Real>(r: &SoftRows<'_, T>, j: usize) -> Row<T> {
+    Row {
+        mu: r.mu[j],
+        t: r.t[j],
+        sig: r.sig[j],
+        pi: r.pi[j],
+        l2: r.l2[j],
+        rp: r.c[j] + r.gz[j] - r.sig[j] + r.t[j],
+        rs: r.l1[j] + r.l2[j] * r.sig[j] - r.mu[j] - r.pi[j],
+    }
+}
+
+/// The interior-point method on any [`KktSystem`] with box bounds and, optionally, soft general
+/// rows (see [`SoftRows`]). Without rows it is exactly [`solve_box_ipm`]. With rows the Newton
+/// matrix is `H + diag(d) + G' diag(omega) G`, factorised by [`KktSystem::factor_rows`], and the
+/// reported `kkt` also covers the rows' residuals and complementarity.
+#[allow(clippy::too_many_arguments)]
+pub fn solve_ipm<T: Real, K: KktSystem<T>>(
+    sys: &mut K,
+    lb: &[T],
+    ub: &[T],
+    mut rows: Option<&mut SoftRows<'_, T>>,
+    g_scale: T,
+    w: &mut IpmVectors<'_, T>,
+    settings: &IpmSettings<T>,
+    warm: bool,
+) -> Result<QpInfo<T>, QpError> {
     let n = sys.dim();
     if lb.len() < n || ub.len() < n || w.z.len() < n || w.diag.len() < n || w.t.len() < n {
         return Err(QpError::Dimension);
@@ -402,6 +674,27 @@ pub fn solve_box_ipm<T: Real, K: KktSystem<T>>(
     }
     if !(g_scale.is_finite()) {
         return Err(QpError::NonFiniteData);
+    }
+    // Rows: sizes, data, and the scale of their stationarity residual.
+    let mut s_scale = T::ONE;
+    if let Some(r) = rows.as_deref() {
+        if r.m > 0 && sys.rows() < r.m {
+            return Err(QpError::Dimension);
+        }
+        for j in 0..r.m {
+            if r.on[j] == T::ZERO {
+                continue;
+            }
+            let (l1, l2) = (r.l1[j], r.l2[j]);
+            if !r.c[j].is_finite() || !l1.is_finite() || !l2.is_finite() {
+                return Err(QpError::NonFiniteData);
+            }
+            if l1 < T::ZERO || l2 < T::ZERO || !(l1 + l2 > T::ZERO) {
+                return Err(QpError::InvalidSettings);
+            }
+            s_scale = s_scale.max(T::ONE + l1);
+            n_bounds += 2;
+        }
     }
 
     // Starting point: z strictly inside the box where it has two finite sides; slacks at least
@@ -458,6 +751,28 @@ pub fn solve_box_ipm<T: Real, K: KktSystem<T>>(
             T::ZERO
         };
     }
+    // Rows: row slack and soft slack both at least a floor with the row residual zero; the
+    // multipliers share the linear slack weight (so the slack's stationarity holds).
+    if let Some(r) = rows.as_deref_mut() {
+        sys.rows_mul(w.z, r.gz);
+        for j in 0..r.m {
+            if r.on[j] == T::ZERO {
+                r.mu[j] = T::ZERO;
+                r.t[j] = T::ONE;
+                r.sig[j] = T::ZERO;
+                r.pi[j] = T::ZERO;
+                r.omega[j] = T::ZERO;
+                continue;
+            }
+            let v = r.c[j] + r.gz[j];
+            let f = T::of(0.1) * (T::ONE + v.abs());
+            r.sig[j] = v.max(T::ZERO) + f;
+            r.t[j] = (-v).max(T::ZERO) + f;
+            let half = T::of(0.5) * (r.l1[j] + r.l2[j] * r.sig[j]);
+            r.mu[j] = half.max(floor);
+            r.pi[j] = half.max(floor);
+        }
+    }
 
     let lower = |w: &IpmVectors<'_, T>, i: usize| Side {
         s: w.s[i],
@@ -475,6 +790,21 @@ pub fn solve_box_ipm<T: Real, K: KktSystem<T>>(
         sys.grad(w.z, w.rd);
         let (mut rd_max, mut comp_sum, mut comp_max, mut rp_max) =
             (T::ZERO, T::ZERO, T::ZERO, T::ZERO);
+        let mut rs_max = T::ZERO;
+        if let Some(r) = rows.as_deref_mut() {
+            sys.rows_tmul_add(r.mu, w.rd);
+            sys.rows_mul(w.z, r.gz);
+            for j in 0..r.m {
+                if r.on[j] == T::ZERO {
+                    continue;
+                }
+                let rw = row_at(r, j);
+                rs_max = rs_max.max(rw.rs.abs());
+                rp_max = rp_max.max(rw.rp.abs());
+                comp_sum += rw.mu * rw.t + rw.pi * rw.sig;
+                comp_max = comp_max.max(rw.mu * rw.t).max(rw.pi * rw.sig);
+            }
+        }
         for i in 0..n {
             w.rd[i] += w.nu[i] - w.lam[i];
             rd_max = rd_max.max(w.rd[i].abs());
@@ -491,7 +821,10 @@ pub fn solve_box_ipm<T: Real, K: KktSystem<T>>(
                 rp_max = rp_max.max(sd.rp.abs());
             }
         }
-        let kkt = (rd_max / g_scale).max(comp_max).max(rp_max);
+        let kkt = (rd_max / g_scale)
+            .max(rs_max / s_scale)
+            .max(comp_max)
+            .max(rp_max);
         if !kkt.is_finite() {
             return Err(QpError::NonFiniteData);
         }
@@ -504,10 +837,12 @@ pub fn solve_box_ipm<T: Real, K: KktSystem<T>>(
             } else {
                 QpStatus::MaxIterations
             };
+            let slack_max = rows.as_deref().map_or(T::ZERO, |r| r.slack_max());
             return Ok(QpInfo {
                 status,
                 iterations,
                 kkt,
+                slack_max,
             });
         }
         iterations += 1;
@@ -517,7 +852,7 @@ pub fn solve_box_ipm<T: Real, K: KktSystem<T>>(
             T::ZERO
         };
 
-        // Newton matrix H + diag(lam/s + nu/t).
+        // Newton matrix H + diag(lam/s + nu/t) (+ G' diag(omega) G).
         for i in 0..n {
             let mut d = T::ZERO;
             if lb[i].is_finite() {
@@ -528,7 +863,20 @@ pub fn solve_box_ipm<T: Real, K: KktSystem<T>>(
             }
             w.diag[i] = d;
         }
-        if !sys.factor(w.diag) {
+        let ok = match rows.as_deref_mut() {
+            Some(r) => {
+                for j in 0..r.m {
+                    r.omega[j] = if r.on[j] == T::ZERO {
+                        T::ZERO
+                    } else {
+                        row_at(r, j).omega()
+                    };
+                }
+                sys.factor_rows(w.diag, r.omega)
+            }
+            None => sys.factor(w.diag),
+        };
+        if !ok {
             return Err(QpError::Factorisation);
         }
 
@@ -545,8 +893,31 @@ pub fn solve_box_ipm<T: Real, K: KktSystem<T>>(
             }
             w.dz_aff[i] = rhs;
         }
+        if let Some(r) = rows.as_deref_mut() {
+            for j in 0..r.m {
+                r.tmp[j] = if r.on[j] == T::ZERO {
+                    T::ZERO
+                } else {
+                    let rw = row_at(r, j);
+                    -r.omega[j] * rw.rho(-rw.mu * rw.t, -rw.pi * rw.sig)
+                };
+            }
+            sys.rows_tmul_add(r.tmp, w.dz_aff);
+        }
         sys.solve(w.dz_aff);
         let mut alpha = T::ONE;
+        let mut mu_aff = T::ZERO;
+        if let Some(r) = rows.as_deref_mut() {
+            sys.rows_mul(w.dz_aff, r.gz_aff);
+            for j in 0..r.m {
+                if r.on[j] == T::ZERO {
+                    continue;
+                }
+                let rw = row_at(r, j);
+                let d = rw.dirs(r.omega[j], r.gz_aff[j], -rw.mu * rw.t, -rw.pi * rw.sig);
+                alpha = rw.max_step(alpha, d);
+            }
+        }
         for i in 0..n {
             let dz = w.dz_aff[i];
             if lb[i].is_finite() {
@@ -560,7 +931,17 @@ pub fn solve_box_ipm<T: Real, K: KktSystem<T>>(
                 alpha = max_step(max_step(alpha, sd.s, ds), sd.lam, dl);
             }
         }
-        let mut mu_aff = T::ZERO;
+        if let Some(r) = rows.as_deref() {
+            for j in 0..r.m {
+                if r.on[j] == T::ZERO {
+                    continue;
+                }
+                let rw = row_at(r, j);
+                let d = rw.dirs(r.omega[j], r.gz_aff[j], -rw.mu * rw.t, -rw.pi * rw.sig);
+                mu_aff += (rw.mu + alpha * d.0) * (rw.t + alpha * d.1)
+                    + (rw.sig + alpha * d.2) * (rw.pi + alpha * d.3);
+            }
+        }
         for i in 0..n {
             let dz = w.dz_aff[i];
             if lb[i].is_finite() {
@@ -587,6 +968,15 @@ pub fn solve_box_ipm<T: Real, K: KktSystem<T>>(
             let (ds, dl) = sd.dirs(dz_aff, -sd.lam * sd.s);
             smu - sd.lam * sd.s - so * ds * dl
         };
+        // The same for a row: targets of `mu t` and `pi sig`.
+        let row_targets = |r: &SoftRows<'_, T>, j: usize, so: T| {
+            let rw = row_at(r, j);
+            let d = rw.dirs(r.omega[j], r.gz_aff[j], -rw.mu * rw.t, -rw.pi * rw.sig);
+            (
+                smu - rw.mu * rw.t - so * d.0 * d.1,
+                smu - rw.pi * rw.sig - so * d.2 * d.3,
+            )
+        };
         let mut so = T::ONE;
         let mut alpha = T::INFINITY;
         for attempt in 0..2 {
@@ -603,9 +993,31 @@ pub fn solve_box_ipm<T: Real, K: KktSystem<T>>(
                 }
                 w.dz[i] = rhs;
             }
+            if let Some(r) = rows.as_deref_mut() {
+                for j in 0..r.m {
+                    r.tmp[j] = if r.on[j] == T::ZERO {
+                        T::ZERO
+                    } else {
+                        let (km, kp) = row_targets(r, j, so);
+                        -r.omega[j] * row_at(r, j).rho(km, kp)
+                    };
+                }
+                sys.rows_tmul_add(r.tmp, w.dz);
+            }
             sys.solve(w.dz);
             // One common step length with fraction-to-boundary.
             alpha = T::INFINITY;
+            if let Some(r) = rows.as_deref_mut() {
+                sys.rows_mul(w.dz, r.tmp);
+                for j in 0..r.m {
+                    if r.on[j] == T::ZERO {
+                        continue;
+                    }
+                    let (km, kp) = row_targets(r, j, so);
+                    let rw = row_at(r, j);
+                    alpha = rw.max_step(alpha, rw.dirs(r.omega[j], r.tmp[j], km, kp));
+                }
+            }
             for i in 0..n {
                 let (dza, dz) = (w.dz_aff[i], w.dz[i]);
                 if lb[i].is_finite() {
@@ -629,6 +1041,21 @@ pub fn solve_box_ipm<T: Real, K: KktSystem<T>>(
             }
         }
         let step = (settings.tau * alpha).min(T::ONE);
+        if let Some(r) = rows.as_deref_mut() {
+            // r.tmp holds G dz of the final direction.
+            for j in 0..r.m {
+                if r.on[j] == T::ZERO {
+                    continue;
+                }
+                let (km, kp) = row_targets(r, j, so);
+                let rw = row_at(r, j);
+                let d = rw.dirs(r.omega[j], r.tmp[j], km, kp);
+                r.mu[j] += step * d.0;
+                r.t[j] += step * d.1;
+                r.sig[j] += step * d.2;
+                r.pi[j] += step * d.3;
+            }
+        }
         for i in 0..n {
             let (dza, dz) = (w.dz_aff[i], w.dz[i]);
             if lb[i].is_finite() {

@@ -47,6 +47,14 @@ pub struct RiccatiKkt<'a, T, const NX: usize, const NU: usize> {
     pub v: &'a mut [[T; NU]],
     /// Scratch: one state vector per stage boundary (`N + 1`).
     pub dx: &'a mut [[T; NX]],
+    /// General rows: `nc` per stage boundary `k = 0..=N`, row `j` of stage `k` at `k nc + j`,
+    /// `C = d row / d dx_k` here and `D = d row / d du_k` in `row_u` (unused at `k = N`).
+    /// Empty for none.
+    pub row_x: &'a [[T; NX]],
+    /// See `row_x`.
+    pub row_u: &'a [[T; NU]],
+    /// Rows per stage.
+    pub nc: usize,
 }
 
 /// Storage [`RiccatiKkt`] needs for horizon `n`, in `T`s: `Y`, `L`, one input and one state
@@ -159,105 +167,100 @@ impl<T: Real, const NX: usize, const NU: usize> KktSystem<T> for RiccatiKkt<'_, 
     }
 
     fn factor(&mut self, d: &[T]) -> bool {
-        let n = self.n();
-        let mut p = *self.q_n;
-        for k in (0..n).rev() {
-            let (a, b) = (&self.a[k], &self.b[k]);
-            // PA = P A, PB = P B.
-            let mut pa = [[T::ZERO; NX]; NX];
-            let mut pb = [[T::ZERO; NU]; NX];
-            for row in 0..NX {
-                for m in 0..NX {
-                    let prm = p[row][m];
-                    for c in 0..NX {
-                        pa[row][c] += prm * a[m][c];
-                    }
-                    for c in 0..NU {
-                        pb[row][c] += prm * b[m][c];
-                    }
-                }
-            }
-            // Re = R + D + B' PB (lower part), Se = S + B' PA.
-            let mut re = *self.r;
-            let mut se = *self.s;
-            for i in 0..NU {
-                for j in 0..=i {
-                    let mut acc = T::ZERO;
-                    for m in 0..NX {
-                        acc += b[m][i] * pb[m][j];
-                    }
-                    re[i][j] += acc;
-                }
-                if let Some(di) = d.get(k * NU + i) {
-                    re[i][i] += *di;
-                }
-                for c in 0..NX {
-                    let mut acc = T::ZERO;
-                    for m in 0..NX {
-                        acc += b[m][i] * pa[m][c];
-                    }
-                    se[i][c] += acc;
-                }
-            }
-            // Cholesky of Re, inverse diagonal stored.
-            let l = &mut self.l[k];
-            for j in 0..NU {
-                let mut s = re[j][j];
-                for m in 0..j {
-                    s -= l[j][m] * l[j][m];
-                }
-                if !(s > T::ZERO) || !s.is_finite() {
-                    return false;
-                }
-                let inv = T::ONE / s.sqrt();
-                l[j][j] = inv;
-                for i in j + 1..NU {
-                    let mut v = re[i][j];
-                    for m in 0..j {
-                        v -= l[i][m] * l[j][m];
-                    }
-                    l[i][j] = v * inv;
-                }
-                for i in 0..j {
-                    l[i][j] = T::ZERO;
-                }
-            }
-            // Y = L^{-1} Se, column by column of Se.
-            let y = &mut self.y[k];
-            for c in 0..NX {
-                let mut col = [T::ZERO; NU];
-                for i in 0..NU {
-                    col[i] = se[i][c];
-                }
-                Self::forward_sub(l, &mut col);
-                for i in 0..NU {
-                    y[i][c] = col[i];
-                }
-            }
-            // P = Q + A' PA - Y' Y: the lower triangle, then mirrored (P stays exactly symmetric).
-            let mut pn = *self.q;
-            for rr in 0..NX {
-                for c in 0..=rr {
-                    let mut acc = pn[rr][c];
-                    for m in 0..NX {
-                        acc += a[m][rr] * pa[m][c];
-                    }
-                    for i in 0..NU {
-                        acc -= y[i][rr] * y[i][c];
-                    }
-                    pn[rr][c] = acc;
-                }
-            }
-            for rr in 0..NX {
-                for c in rr + 1..NX {
-                    pn[rr][c] = pn[c][rr];
-                }
-            }
-            p = pn;
-        }
-        true
+        self.factor_impl(d, &[])
     }
 
+    fn rows(&self) -> usize {
+        if self.row_x.is_empty() {
+            0
+        } else {
+            (self.n() + 1) * self.nc
+        }
+    }
+
+    fn factor_rows(&mut self, d: &[T], w: &[T]) -> bool {
+        self.factor_impl(d, w)
+    }
+
+    fn rows_mul(&mut self, z: &[T], out: &mut [T]) {
+        let (n, nc) = (self.n(), self.nc);
+        if nc == 0 || self.row_x.is_empty() {
+            return;
+        }
+        let mut dx = [T::ZERO; NX];
+        for k in 0..=n {
+            for j in k * nc..(k + 1) * nc {
+                let mut acc = T::ZERO;
+                for i in 0..NX {
+                    acc += self.row_x[j][i] * dx[i];
+                }
+                if k < n {
+                    for i in 0..NU {
+                        acc += self.row_u[j][i] * z[k * NU + i];
+                    }
+                }
+                out[j] = acc;
+            }
+            if k < n {
+                let (a, b) = (&self.a[k], &self.b[k]);
+                let mut next = [T::ZERO; NX];
+                for i in 0..NX {
+                    let mut acc = T::ZERO;
+                    for c in 0..NX {
+                        acc += a[i][c] * dx[c];
+                    }
+                    for c in 0..NU {
+                        acc += b[i][c] * z[k * NU + c];
+                    }
+                    next[i] = acc;
+                }
+                dx = next;
+            }
+        }
+    }
+
+    fn rows_tmul_add(&mut self, v: &[T], out: &mut [T]) {
+        let (n, nc) = (self.n(), self.nc);
+        if nc == 0 || self.row_x.is_empty() {
+            return;
+        }
+        let mut lam = [T::ZERO; NX];
+        for j in n * nc..(n + 1) * nc {
+            for i in 0..NX {
+                lam[i] += v[j] * self.row_x[j][i];
+            }
+        }
+        for k in (0..n).rev() {
+            let (a, b) = (&self.a[k], &self.b[k]);
+            for c in 0..NU {
+                let mut acc = T::ZERO;
+                for i in 0..NX {
+                    acc += b[i][c] * lam[i];
+                }
+                out[k * NU + c] += acc;
+            }
+            let mut nl = [T::ZERO; NX];
+            for r in 0..NX {
+                let lr = lam[r];
+                for i in 0..NX {
+                    nl[i] += a[r][i] * lr;
+                }
+            }
+            for j in k * nc..(k + 1) * nc {
+                let vj = v[j];
+                if vj == T::ZERO {
+                    continue;
+                }
+                for i in 0..NX {
+                    nl[i] += vj * self.row_x[j][i];
+                }
+                for c in 0..NU {
+                    out[k * NU + c] += vj * self.row_u[j][c];
+                }
+            }
+            lam = nl;
+        }
+    }
     fn solve(&mut self, x: &mut [T]) {
         let n = self.n();
         // Minimise 0.5 du' (H + D) du - x' du: backward sweep with linear term -x.
@@ -320,6 +323,143 @@ impl<T: Real, const NX: usize, const NU: usize> KktSystem<T> for RiccatiKkt<'_, 
                 next[i] = acc;
             }
             dx = next;
+        }
+    }
+}
+
+impl<T: Real, const NX: usize, const NU: usize> RiccatiKkt<'_, T, NX, NU> {
+    /// The backward recursion for `H + diag(d) + G' diag(w) G` (`w` empty: no rows).
+    fn factor_impl(&mut self, d: &[T], w: &[T]) -> bool {
+        let n = self.n();
+        let nc = if w.is_empty() || self.row_x.is_empty() {
+            0
+        } else {
+            self.nc
+        };
+        let mut p = *self.q_n;
+        for j in n * nc..(n + 1) * nc {
+            add_outer(&mut p, w[j], &self.row_x[j], &self.row_x[j]);
+        }
+        for k in (0..n).rev() {
+            let (a, b) = (&self.a[k], &self.b[k]);
+            // PA = P A, PB = P B.
+            let mut pa = [[T::ZERO; NX]; NX];
+            let mut pb = [[T::ZERO; NU]; NX];
+            for row in 0..NX {
+                for m in 0..NX {
+                    let prm = p[row][m];
+                    for c in 0..NX {
+                        pa[row][c] += prm * a[m][c];
+                    }
+                    for c in 0..NU {
+                        pb[row][c] += prm * b[m][c];
+                    }
+                }
+            }
+            // Re = R + D + B' PB (lower part), Se = S + B' PA.
+            let mut re = *self.r;
+            let mut se = *self.s;
+            for j in k * nc..(k + 1) * nc {
+                add_outer(&mut re, w[j], &self.row_u[j], &self.row_u[j]);
+                add_outer(&mut se, w[j], &self.row_u[j], &self.row_x[j]);
+            }
+            for i in 0..NU {
+                for j in 0..=i {
+                    let mut acc = T::ZERO;
+                    for m in 0..NX {
+                        acc += b[m][i] * pb[m][j];
+                    }
+                    re[i][j] += acc;
+                }
+                if let Some(di) = d.get(k * NU + i) {
+                    re[i][i] += *di;
+                }
+                for c in 0..NX {
+                    let mut acc = T::ZERO;
+                    for m in 0..NX {
+                        acc += b[m][i] * pa[m][c];
+                    }
+                    se[i][c] += acc;
+                }
+            }
+            // Cholesky of Re, inverse diagonal stored.
+            let l = &mut self.l[k];
+            for j in 0..NU {
+                let mut s = re[j][j];
+                for m in 0..j {
+                    s -= l[j][m] * l[j][m];
+                }
+                if !(s > T::ZERO) || !s.is_finite() {
+                    return false;
+                }
+                let inv = T::ONE / s.sqrt();
+                l[j][j] = inv;
+                for i in j + 1..NU {
+                    let mut v = re[i][j];
+                    for m in 0..j {
+                        v -= l[i][m] * l[j][m];
+                    }
+                    l[i][j] = v * inv;
+                }
+                for i in 0..j {
+                    l[i][j] = T::ZERO;
+                }
+            }
+            // Y = L^{-1} Se, column by column of Se.
+            let y = &mut self.y[k];
+            for c in 0..NX {
+                let mut col = [T::ZERO; NU];
+                for i in 0..NU {
+                    col[i] = se[i][c];
+                }
+                Self::forward_sub(l, &mut col);
+                for i in 0..NU {
+                    y[i][c] = col[i];
+                }
+            }
+            // P = Q + A' PA - Y' Y: the lower triangle, then mirrored (P stays exactly symmetric).
+            let mut pn = *self.q;
+            for j in k * nc..(k + 1) * nc {
+                add_outer(&mut pn, w[j], &self.row_x[j], &self.row_x[j]);
+            }
+            for rr in 0..NX {
+                for c in 0..=rr {
+                    let mut acc = pn[rr][c];
+                    for m in 0..NX {
+                        acc += a[m][rr] * pa[m][c];
+                    }
+                    for i in 0..NU {
+                        acc -= y[i][rr] * y[i][c];
+                    }
+                    pn[rr][c] = acc;
+                }
+            }
+            for rr in 0..NX {
+                for c in rr + 1..NX {
+                    pn[rr][c] = pn[c][rr];
+                }
+            }
+            p = pn;
+        }
+        true
+    }
+}
+
+/// `m += w a b'`.
+#[inline(always)]
+fn add_outer<T: Real, const R: usize, const C: usize>(
+    m: &mut [[T; C]; R],
+    w: T,
+    a: &[T; R],
+    b: &[T; C],
+) {
+    if w == T::ZERO {
+        return;
+    }
+    for i in 0..R {
+        let wa = w * a[i];
+        for j in 0..C {
+            m[i][j] += wa * b[j];
         }
     }
 }

@@ -16,12 +16,14 @@
 //! updates the iterate.
 
 use crate::condensing::condense_hessian;
+use crate::constraints::{NoConstraints, PathConstraints, linearize_row};
 use crate::integrator::Integrator;
 use crate::linalg::packed_len;
 use crate::model::Model;
 use crate::ocp::Ocp;
 use crate::qp::{
-    DenseKkt, IpmSettings, IpmVectors, KktSystem, QpStatus, ipm_vectors_len, solve_box_ipm,
+    DenseKkt, IpmSettings, IpmVectors, KktSystem, QpStatus, SoftRows, ipm_vectors_len,
+    soft_rows_len, solve_ipm,
 };
 use crate::real::Real;
 use crate::riccati::{RiccatiKkt, riccati_len};
@@ -167,7 +169,11 @@ pub struct SolveInfo<T> {
     pub qp_kkt: T,
     /// NLP KKT residual: max of the gaps, the initial-state mismatch and the projected reduced
     /// gradient, evaluated at the last linearisation (full SQP only; NaN after an RTI step).
+    /// With path constraints the reduced gradient is replaced by the last SQP step `|du|_inf`.
     pub kkt: T,
+    /// The largest soft slack of the path constraints in the (last) QP: by how much the
+    /// linearised constraints are violated (0 without constraints or when all are met).
+    pub slack_max: T,
 }
 
 /// The number of `T`s the solver's buffer needs for horizon `n` with [`QpMethod::Auto`].
@@ -177,8 +183,40 @@ pub const fn buffer_len(nx: usize, nu: usize, n: usize) -> usize {
 
 /// The number of `T`s the solver's buffer needs for horizon `n` and QP method `method`.
 pub const fn buffer_len_for(nx: usize, nu: usize, n: usize, method: QpMethod) -> usize {
+    buffer_len_constrained(nx, nu, n, method, 0)
+}
+
+/// The number of `T`s the solver's buffer needs for horizon `n`, QP method `method` and `nc`
+/// path-constraint rows per stage (see [`crate::constraints`]).
+pub const fn buffer_len_constrained(
+    nx: usize,
+    nu: usize,
+    n: usize,
+    method: QpMethod,
+    nc: usize,
+) -> usize {
     let nv = n * nu;
-    common_len(nx, nu, n) + qp_region_len(nx, nu, n, method.resolve(n)) + ipm_vectors_len(nv)
+    let m = method.resolve(n);
+    common_len(nx, nu, n)
+        + qp_region_len(nx, nu, n, m)
+        + ipm_vectors_len(nv)
+        + rows_len(nx, nu, n, m, nc)
+}
+
+/// Path-constraint rows: per row `C`, `D`, value, constant, `l1`, `l2`, on-flag and the
+/// interior-point row vectors; the dense path adds `G`, the scratch `H + G' W G` and the
+/// forward sensitivity `d dx_k / d du`.
+const fn rows_len(nx: usize, nu: usize, n: usize, method: QpMethod, nc: usize) -> usize {
+    if nc == 0 {
+        return 0;
+    }
+    let m = (n + 1) * nc;
+    let nv = n * nu;
+    let base = m * (nx + nu + 5) + soft_rows_len(m);
+    match method {
+        QpMethod::Riccati => base,
+        _ => base + m * nv + packed_len(nv) + nx * nv,
+    }
 }
 
 const fn common_len(nx: usize, nu: usize, n: usize) -> usize {
@@ -212,6 +250,60 @@ struct Views<'a, T, const NX: usize, const NU: usize> {
     qp: &'a mut [T],
     /// Interior-point vectors.
     ipm: &'a mut [T],
+    /// Path-constraint rows (empty without).
+    rows: &'a mut [T],
+}
+
+/// The path-constraint region of the buffer, carved (see [`rows_len`]).
+struct RowViews<'a, T, const NX: usize, const NU: usize> {
+    rx: &'a mut [[T; NX]],
+    ru: &'a mut [[T; NU]],
+    h: &'a mut [T],
+    c: &'a mut [T],
+    l1: &'a mut [T],
+    l2: &'a mut [T],
+    on: &'a mut [T],
+    soft: &'a mut [T],
+    /// Dense path only: `G` (row-major, `m x N NU`), `H + G' W G`, `d dx_k / d du` (`NX x N NU`).
+    g_dense: &'a mut [T],
+    hw: &'a mut [T],
+    gamma: &'a mut [T],
+}
+
+fn row_views<T, const NX: usize, const NU: usize>(
+    n: usize,
+    nc: usize,
+    method: QpMethod,
+    buf: &mut [T],
+) -> RowViews<'_, T, NX, NU> {
+    let m = (n + 1) * nc;
+    let nv = n * NU;
+    let mut r = buf;
+    let rx = take_rows::<T, NX>(&mut r, m);
+    let ru = take_rows::<T, NU>(&mut r, m);
+    let h = take(&mut r, m);
+    let c = take(&mut r, m);
+    let l1 = take(&mut r, m);
+    let l2 = take(&mut r, m);
+    let on = take(&mut r, m);
+    let soft = take(&mut r, soft_rows_len(m));
+    let dense = nc > 0 && method != QpMethod::Riccati;
+    let g_dense = take(&mut r, if dense { m * nv } else { 0 });
+    let hw = take(&mut r, if dense { packed_len(nv) } else { 0 });
+    let gamma = take(&mut r, if dense { NX * nv } else { 0 });
+    RowViews {
+        rx,
+        ru,
+        h,
+        c,
+        l1,
+        l2,
+        on,
+        soft,
+        g_dense,
+        hw,
+        gamma,
+    }
 }
 
 fn take<'a, T>(buf: &mut &'a mut [T], len: usize) -> &'a mut [T] {
@@ -228,6 +320,7 @@ fn take_rows<'a, T, const C: usize>(buf: &mut &'a mut [T], rows: usize) -> &'a m
 fn views<T, const NX: usize, const NU: usize>(
     n: usize,
     method: QpMethod,
+    nc: usize,
     buf: &mut [T],
 ) -> Views<'_, T, NX, NU> {
     let nv = n * NU;
@@ -253,6 +346,7 @@ fn views<T, const NX: usize, const NU: usize>(
     let ub = take(&mut r, nv);
     let qp = take(&mut r, qp_region_len(NX, NU, n, method));
     let ipm = take(&mut r, ipm_vectors_len(nv));
+    let rows = take(&mut r, rows_len(NX, NU, n, method, nc));
     Views {
         x,
         xref,
@@ -267,16 +361,23 @@ fn views<T, const NX: usize, const NU: usize>(
         ub,
         qp,
         ipm,
+        rows,
     }
 }
 
-/// Gauss-Newton SQP solver for one [`Ocp`] with model `M` and integrator `I`, storage `B`.
+/// Gauss-Newton SQP solver for one [`Ocp`] with model `M` and integrator `I`, storage `B`, and
+/// path constraints `C` (none by default; see [`RtiSolver::with_constraints`]).
 #[derive(Debug)]
-pub struct RtiSolver<T, M, I, B, const NX: usize, const NU: usize>
+pub struct RtiSolver<T, M, I, B, const NX: usize, const NU: usize, C = NoConstraints>
 where
     T: Real,
     M: Model<T, NX, NU>,
 {
+    constraints: C,
+    /// Path-constraint rows per stage.
+    nc: usize,
+    /// `|du|_inf` of the last QP step of a full SQP solve (its stopping test with constraints).
+    last_step: T,
     model: M,
     integrator: I,
     param: M::Param,
@@ -309,19 +410,43 @@ where
         buffer_len(NX, NU, n)
     }
 
-    /// The QP method in use (resolved from the settings for this horizon).
-    pub fn qp_method(&self) -> QpMethod {
-        self.method
-    }
-
-    /// Builds a solver. The iterate starts at all-zero states and the model's safe input; call
-    /// [`Self::initialize`] with the first measured state before the first solve.
+    /// Builds a solver without path constraints. The iterate starts at all-zero states and the
+    /// model's safe input; call [`Self::initialize`] with the first measured state before the
+    /// first solve.
     pub fn new(
         model: M,
         integrator: I,
         param: M::Param,
         ocp: Ocp<T, NX, NU>,
         settings: SolverSettings<T>,
+        buf: B,
+    ) -> Result<Self, Error> {
+        Self::with_constraints(model, integrator, param, ocp, settings, NoConstraints, buf)
+    }
+}
+
+impl<T, M, I, B, C, const NX: usize, const NU: usize> RtiSolver<T, M, I, B, NX, NU, C>
+where
+    T: Real,
+    M: Model<T, NX, NU>,
+    I: Integrator<T, M, NX, NU>,
+    B: AsMut<[T]> + AsRef<[T]>,
+    C: PathConstraints<T, NX, NU>,
+{
+    /// The QP method in use (resolved from the settings for this horizon).
+    pub fn qp_method(&self) -> QpMethod {
+        self.method
+    }
+
+    /// Builds a solver with path constraints `constraints` (see [`crate::constraints`]); the
+    /// buffer needs [`buffer_len_constrained`] numbers for `constraints.rows()` rows per stage.
+    pub fn with_constraints(
+        model: M,
+        integrator: I,
+        param: M::Param,
+        ocp: Ocp<T, NX, NU>,
+        settings: SolverSettings<T>,
+        constraints: C,
         mut buf: B,
     ) -> Result<Self, Error> {
         ocp.validate()?;
@@ -337,8 +462,17 @@ where
                 "qp_method: condensed is not built in (feature `condensed`)",
             ));
         }
-        if buf.as_mut().len() < buffer_len_for(NX, NU, ocp.n, method) {
+        let nc = constraints.rows();
+        if buf.as_mut().len() < buffer_len_constrained(NX, NU, ocp.n, method, nc) {
             return Err(Error::BufferTooSmall);
+        }
+        for i in 0..nc {
+            let (l1, l2) = constraints.penalty(i);
+            if !(l1 >= T::ZERO && l2 >= T::ZERO && l1 + l2 > T::ZERO && (l1 + l2).is_finite()) {
+                return Err(Error::InvalidSettings(
+                    "constraint penalty: l1 >= 0, l2 >= 0, finite, not both 0",
+                ));
+            }
         }
         let dt = ocp.dt();
         let mut q_dt = ocp.cost.q;
@@ -350,6 +484,9 @@ where
         buf.as_mut().iter_mut().for_each(|v| *v = T::ZERO);
         let u_safe = model.safe_input(&param);
         let mut s = Self {
+            constraints,
+            nc,
+            last_step: T::INFINITY,
             model,
             integrator,
             param,
@@ -371,7 +508,7 @@ where
 
     /// Sets every state of the iterate to `x` and every input to `u` (the cold start).
     pub fn initialize(&mut self, x: &[T; NX], u: &[T; NU]) {
-        let v = views::<T, NX, NU>(self.ocp.n, self.method, self.buf.as_mut());
+        let v = views::<T, NX, NU>(self.ocp.n, self.method, self.nc, self.buf.as_mut());
         v.x.iter_mut().for_each(|r| *r = *x);
         v.u.iter_mut().for_each(|r| *r = *u);
         self.prepared = false;
@@ -414,13 +551,46 @@ where
         &self.model
     }
 
+    /// The path constraints.
+    pub fn constraints(&self) -> &C {
+        &self.constraints
+    }
+
+    /// The path constraints, to change their data (obstacles, limits); changes take effect at
+    /// the next [`Self::prepare`] (the rows are linearised there). The number of rows is fixed.
+    pub fn constraints_mut(&mut self) -> &mut C {
+        &mut self.constraints
+    }
+
+    /// Path-constraint rows per stage.
+    pub fn constraint_rows(&self) -> usize {
+        self.nc
+    }
+
+    /// The largest value of the path constraints `h_i(x_k, u_k)` (stages `0..=N`, active rows)
+    /// at the current iterate, as of the last linearisation: `<= 0` when all are met
+    /// (`-inf` without constraints).
+    pub fn constraint_max(&mut self) -> T {
+        let n = self.ocp.n;
+        let nc = self.nc;
+        let v = views::<T, NX, NU>(n, self.method, nc, self.buf.as_mut());
+        let r = row_views::<T, NX, NU>(n, nc, self.method, v.rows);
+        let mut h = -T::INFINITY;
+        for j in 0..(n + 1) * nc {
+            if r.on[j] != T::ZERO {
+                h = h.max(r.h[j]);
+            }
+        }
+        h
+    }
+
     /// Sets the reference of stage `k < N`: `x` for the state part, `u` for the input part of `yref_k`.
     /// A non-finite value is stored and reported as [`Error::NonFiniteReference`] by the next feedback.
     pub fn set_reference(&mut self, k: usize, x: &[T; NX], u: &[T; NU]) -> Result<(), Error> {
         if k >= self.ocp.n {
             return Err(Error::StageOutOfRange);
         }
-        let v = views::<T, NX, NU>(self.ocp.n, self.method, self.buf.as_mut());
+        let v = views::<T, NX, NU>(self.ocp.n, self.method, self.nc, self.buf.as_mut());
         v.xref[k] = *x;
         v.uref[k] = *u;
         Ok(())
@@ -429,7 +599,7 @@ where
     /// Sets the terminal reference `xref_N`.
     pub fn set_terminal_reference(&mut self, x: &[T; NX]) {
         let n = self.ocp.n;
-        let v = views::<T, NX, NU>(n, self.method, self.buf.as_mut());
+        let v = views::<T, NX, NU>(n, self.method, self.nc, self.buf.as_mut());
         v.xref[n] = *x;
     }
 
@@ -479,7 +649,7 @@ where
         self.gradient(x0)?;
         let n = self.ocp.n;
         let nv = n * NU;
-        let v = views::<T, NX, NU>(n, self.method, self.buf.as_mut());
+        let v = views::<T, NX, NU>(n, self.method, self.nc, self.buf.as_mut());
         let (h, _) = v.qp.split_at(packed_len(nv));
         Ok(CondensedQp {
             n: nv,
@@ -495,7 +665,7 @@ where
     #[inline(never)]
     pub fn prepare(&mut self) -> Result<(), Error> {
         if self.fresh_solution && self.settings.warm_start == WarmStart::Shift {
-            let v = views::<T, NX, NU>(self.ocp.n, self.method, self.buf.as_mut());
+            let v = views::<T, NX, NU>(self.ocp.n, self.method, self.nc, self.buf.as_mut());
             v.x.copy_within(1.., 0);
             let n = v.u.len();
             v.u.copy_within(1.., 0);
@@ -524,7 +694,7 @@ where
         self.prepared = false;
         let r = self.gradient(x0).and_then(|_| self.qp_step(x0, true));
         match r {
-            Ok((status, it, qp_kkt)) => {
+            Ok((status, it, qp_kkt, slack_max)) => {
                 self.fresh_solution = true;
                 Ok(SolveInfo {
                     status,
@@ -532,6 +702,7 @@ where
                     qp_iterations: it,
                     qp_kkt,
                     kkt: T::of(f64::NAN),
+                    slack_max,
                 })
             }
             Err(e) => {
@@ -550,6 +721,9 @@ where
         }
         let mut qp_iterations = 0;
         let mut qp_kkt = T::ZERO;
+        let mut slack_max = T::ZERO;
+        let mut qp_status = Status::Converged;
+        self.last_step = T::INFINITY;
         for it in 0..=self.settings.sqp_max_iter {
             let kkt = match self.linearize().and_then(|_| self.gradient(x0)) {
                 Ok(()) => self.nlp_kkt(x0),
@@ -561,10 +735,12 @@ where
             if kkt <= self.settings.sqp_tol || it == self.settings.sqp_max_iter {
                 self.prepared = false;
                 self.fresh_solution = true;
-                let status = if kkt <= self.settings.sqp_tol {
-                    Status::Converged
-                } else {
+                let status = if kkt > self.settings.sqp_tol {
                     Status::MaxIterations
+                } else if qp_status == Status::Softened {
+                    Status::Softened
+                } else {
+                    Status::Converged
                 };
                 self.u0 = self.input(0).unwrap_or(self.u0);
                 return Ok(SolveInfo {
@@ -573,12 +749,15 @@ where
                     qp_iterations,
                     qp_kkt,
                     kkt,
+                    slack_max,
                 });
             }
             match self.qp_step(x0, true) {
-                Ok((_, qi, k)) => {
+                Ok((st, qi, k, sm)) => {
                     qp_iterations += qi;
                     qp_kkt = k;
+                    slack_max = sm;
+                    qp_status = st;
                 }
                 Err(e) => {
                     self.fail_reset(x0, e);
@@ -606,7 +785,7 @@ where
     /// Integration with sensitivities, gaps, condensed Hessian and its factor.
     fn linearize(&mut self) -> Result<(), Error> {
         let n = self.ocp.n;
-        let v = views::<T, NX, NU>(n, self.method, self.buf.as_mut());
+        let v = views::<T, NX, NU>(n, self.method, self.nc, self.buf.as_mut());
         for k in 0..n {
             let xn = self.integrator.simulate_sens(
                 &self.model,
@@ -630,6 +809,10 @@ where
                 return Err(Error::NonFiniteResult);
             }
         }
+        if self.nc > 0 {
+            self.linearize_rows()?;
+        }
+        let v = views::<T, NX, NU>(n, self.method, self.nc, self.buf.as_mut());
         // Without the `condensed` feature the dense branch is dead code and not linked.
         let ok = match self.method {
             m if m == QpMethod::Riccati || !cfg!(feature = "condensed") => {
@@ -658,13 +841,7 @@ where
                     &self.ocp.cost.q_n,
                     h,
                 );
-                DenseKkt {
-                    n: nv,
-                    h,
-                    g: &[],
-                    l,
-                }
-                .factor(&[])
+                DenseKkt::new(nv, h, &[], l).factor(&[])
             }
         };
         if !ok {
@@ -674,10 +851,93 @@ where
         Ok(())
     }
 
+    /// Values and exact Jacobians of the path constraints at the iterate; on the dense QP path
+    /// also the rows of `G` in the input steps (through the forward sensitivities).
+    fn linearize_rows(&mut self) -> Result<(), Error> {
+        let n = self.ocp.n;
+        let nc = self.nc;
+        let v = views::<T, NX, NU>(n, self.method, nc, self.buf.as_mut());
+        let r = row_views::<T, NX, NU>(n, nc, self.method, v.rows);
+        for k in 0..=n {
+            let t = self.dt * T::from_usize(k);
+            let u = if k < n { &v.u[k] } else { &v.u[n - 1] };
+            for i in 0..nc {
+                let j = k * nc + i;
+                if !self.constraints.active(i, k) {
+                    r.on[j] = T::ZERO;
+                    r.h[j] = T::ZERO;
+                    r.rx[j] = [T::ZERO; NX];
+                    r.ru[j] = [T::ZERO; NU];
+                    continue;
+                }
+                let (h, cx, mut cu) = linearize_row(&self.constraints, i, k, t, &v.x[k], u);
+                if k == n {
+                    cu = [T::ZERO; NU];
+                }
+                if !(h.is_finite() && cx.iter().chain(cu.iter()).all(|x| x.is_finite())) {
+                    return Err(Error::NonFiniteConstraint);
+                }
+                let (l1, l2) = self.constraints.penalty(i);
+                r.on[j] = T::ONE;
+                r.h[j] = h;
+                r.rx[j] = cx;
+                r.ru[j] = cu;
+                r.l1[j] = l1;
+                r.l2[j] = l2;
+            }
+        }
+        if self.method != QpMethod::Riccati && cfg!(feature = "condensed") {
+            // Row j of stage k in the input steps: C_j Gamma_k + D_j at stage k's columns, with
+            // Gamma_k = d dx_k / d du (only its first k NU columns are nonzero).
+            let nv = n * NU;
+            r.gamma.iter_mut().for_each(|x| *x = T::ZERO);
+            for k in 0..=n {
+                for j in k * nc..(k + 1) * nc {
+                    let row = &mut r.g_dense[j * nv..(j + 1) * nv];
+                    row.iter_mut().for_each(|x| *x = T::ZERO);
+                    if r.on[j] == T::ZERO {
+                        continue;
+                    }
+                    for col in 0..k * NU {
+                        let mut acc = T::ZERO;
+                        for i in 0..NX {
+                            acc += r.rx[j][i] * r.gamma[i * nv + col];
+                        }
+                        row[col] = acc;
+                    }
+                    if k < n {
+                        row[k * NU..(k + 1) * NU].copy_from_slice(&r.ru[j]);
+                    }
+                }
+                if k < n {
+                    for col in 0..k * NU {
+                        let mut next = [T::ZERO; NX];
+                        for i in 0..NX {
+                            let mut acc = T::ZERO;
+                            for m in 0..NX {
+                                acc += v.a[k][i][m] * r.gamma[m * nv + col];
+                            }
+                            next[i] = acc;
+                        }
+                        for i in 0..NX {
+                            r.gamma[i * nv + col] = next[i];
+                        }
+                    }
+                    for c in 0..NU {
+                        for i in 0..NX {
+                            r.gamma[i * nv + k * NU + c] = v.b[k][i][c];
+                        }
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// Condensed gradient and step bounds for the measured state `x0` at the current linearisation.
     fn gradient(&mut self, x0: &[T; NX]) -> Result<(), Error> {
         let n = self.ocp.n;
-        let v = views::<T, NX, NU>(n, self.method, self.buf.as_mut());
+        let v = views::<T, NX, NU>(n, self.method, self.nc, self.buf.as_mut());
         // Free response of the linearised dynamics with zero input steps.
         for i in 0..NX {
             v.dx[0][i] = x0[i] - v.x[0][i];
@@ -688,6 +948,19 @@ where
                 next[i] += dotn(&v.a[k][i], &v.dx[k]);
             }
             v.dx[k + 1] = next;
+        }
+        if self.nc > 0 {
+            let nc = self.nc;
+            let r = row_views::<T, NX, NU>(n, nc, self.method, v.rows);
+            for k in 0..=n {
+                for j in k * nc..(k + 1) * nc {
+                    r.c[j] = if r.on[j] == T::ZERO {
+                        T::ZERO
+                    } else {
+                        r.h[j] + dotn(&r.rx[j], &v.dx[k])
+                    };
+                }
+            }
         }
         // Adjoint sweep.
         let mut e = [T::ZERO; NX];
@@ -754,7 +1027,7 @@ where
     /// The NLP's KKT residual at the current linearisation (after `gradient`).
     fn nlp_kkt(&mut self, x0: &[T; NX]) -> T {
         let n = self.ocp.n;
-        let v = views::<T, NX, NU>(n, self.method, self.buf.as_mut());
+        let v = views::<T, NX, NU>(n, self.method, self.nc, self.buf.as_mut());
         let mut r = T::ZERO;
         for i in 0..NX {
             r = r.max((x0[i] - v.x[0][i]).abs());
@@ -764,6 +1037,10 @@ where
                 r = r.max(ci.abs());
             }
         }
+        if self.nc > 0 {
+            // The reduced gradient ignores the constraints' multipliers: the step instead.
+            return r.max(self.last_step);
+        }
         for i in 0..n * NU {
             // Projected gradient step of the reduced problem: 0 iff first-order optimal.
             let p = (-v.g[i]).max(v.lb[i]).min(v.ub[i]);
@@ -772,20 +1049,28 @@ where
         r
     }
 
-    /// Solves the condensed QP (factor of H ready in the IPM buffer), expands the step and updates
-    /// the iterate; sets the command. Returns (status, qp iterations, qp kkt).
-    fn qp_step(&mut self, x0: &[T; NX], _rti: bool) -> Result<(Status, usize, T), Error> {
+    /// Solves the QP (factor of H ready from the preparation phase), expands the step and
+    /// updates the iterate; sets the command. Returns (status, qp iterations, qp kkt, slack max).
+    fn qp_step(&mut self, x0: &[T; NX], _rti: bool) -> Result<(Status, usize, T, T), Error> {
         let n = self.ocp.n;
         let nv = n * NU;
-        let v = views::<T, NX, NU>(n, self.method, self.buf.as_mut());
+        let nc = self.nc;
+        let m = (n + 1) * nc;
+        let v = views::<T, NX, NU>(n, self.method, nc, self.buf.as_mut());
         let mut w = IpmVectors::from_slice(nv, v.ipm)?;
+        let rv = row_views::<T, NX, NU>(n, nc, self.method, v.rows);
+        let mut rows = if nc > 0 {
+            Some(SoftRows::from_slice(m, rv.c, rv.l1, rv.l2, rv.on, rv.soft)?)
+        } else {
+            None
+        };
         let mut g_max = T::ZERO;
         for gi in v.g.iter() {
             g_max = g_max.max(gi.abs());
         }
         let mut sys = match self.method {
             m if m == QpMethod::Riccati || !cfg!(feature = "condensed") => {
-                AnyKkt::Riccati(riccati_kkt(
+                let mut k = riccati_kkt(
                     v.qp,
                     v.a,
                     v.b,
@@ -794,16 +1079,19 @@ where
                     &self.r_dt,
                     &self.ocp.cost.q_n,
                     v.g,
-                ))
+                );
+                k.row_x = rv.rx;
+                k.row_u = rv.ru;
+                k.nc = nc;
+                AnyKkt::Riccati(k)
             }
             _ => {
                 let (h, l) = v.qp.split_at_mut(packed_len(nv));
-                AnyKkt::Dense(DenseKkt {
-                    n: nv,
-                    h,
-                    g: v.g,
-                    l,
-                })
+                let mut k = DenseKkt::new(nv, h, v.g, l);
+                k.g_rows = rv.g_dense;
+                k.m = m;
+                k.hw = rv.hw;
+                AnyKkt::Dense(k)
             }
         };
         // Unconstrained minimiser -H^{-1} g with the factor from the preparation phase.
@@ -811,8 +1099,12 @@ where
             w.z[i] = -v.g[i];
         }
         sys.solve(w.z);
-        let inside = (0..nv).all(|i| w.z[i] >= v.lb[i] && w.z[i] <= v.ub[i]);
-        let (status, iterations, kkt) = if inside {
+        let mut inside = (0..nv).all(|i| w.z[i] >= v.lb[i] && w.z[i] <= v.ub[i]);
+        if inside && let Some(r) = rows.as_mut() {
+            sys.rows_mul(w.z, r.gz);
+            inside = (0..m).all(|j| r.on[j] == T::ZERO || r.c[j] + r.gz[j] <= T::ZERO);
+        }
+        let (status, iterations, kkt, slack_max) = if inside {
             // All multipliers zero: the KKT residual is that of H z + g.
             let mut r = T::ZERO;
             if self.settings.check_unconstrained_kkt {
@@ -821,23 +1113,30 @@ where
                     r = r.max(w.rd[i].abs());
                 }
             }
-            (Status::Converged, 0, r)
+            if let Some(rw) = rows.as_mut() {
+                rw.sig.iter_mut().for_each(|x| *x = T::ZERO);
+                rw.mu.iter_mut().for_each(|x| *x = T::ZERO);
+            }
+            (Status::Converged, 0, r, T::ZERO)
         } else {
-            let info = solve_box_ipm(
+            let info = solve_ipm(
                 &mut sys,
                 v.lb,
                 v.ub,
+                rows.as_mut(),
                 T::ONE + g_max,
                 &mut w,
                 &self.settings.qp,
                 true,
             )?;
-            let st = if info.status == QpStatus::Solved {
-                Status::Converged
-            } else {
+            let st = if info.status != QpStatus::Solved {
                 Status::QpNotConverged
+            } else if info.slack_max > T::of(100.0) * self.settings.qp.tol {
+                Status::Softened
+            } else {
+                Status::Converged
             };
-            (st, info.iterations, info.kkt)
+            (st, info.iterations, info.kkt, info.slack_max)
         };
         // Expand and update.
         let mut ok = true;
@@ -867,8 +1166,13 @@ where
         if !ok || !kkt.is_finite() {
             return Err(Error::NonFiniteResult);
         }
+        let mut step = T::ZERO;
+        for d in du {
+            step = step.max(d.abs());
+        }
+        self.last_step = step;
         self.u0 = v.u[0];
-        Ok((status, iterations, kkt))
+        Ok((status, iterations, kkt, slack_max))
     }
 }
 
@@ -907,6 +1211,30 @@ impl<T: Real, const NX: usize, const NU: usize> KktSystem<T> for AnyKkt<'_, T, N
         match self {
             AnyKkt::Dense(k) => k.solve(x),
             AnyKkt::Riccati(k) => k.solve(x),
+        }
+    }
+    fn rows(&self) -> usize {
+        match self {
+            AnyKkt::Dense(k) => k.rows(),
+            AnyKkt::Riccati(k) => k.rows(),
+        }
+    }
+    fn factor_rows(&mut self, d: &[T], w: &[T]) -> bool {
+        match self {
+            AnyKkt::Dense(k) => k.factor_rows(d, w),
+            AnyKkt::Riccati(k) => k.factor_rows(d, w),
+        }
+    }
+    fn rows_mul(&mut self, z: &[T], out: &mut [T]) {
+        match self {
+            AnyKkt::Dense(k) => k.rows_mul(z, out),
+            AnyKkt::Riccati(k) => k.rows_mul(z, out),
+        }
+    }
+    fn rows_tmul_add(&mut self, v: &[T], out: &mut [T]) {
+        match self {
+            AnyKkt::Dense(k) => k.rows_tmul_add(v, out),
+            AnyKkt::Riccati(k) => k.rows_tmul_add(v, out),
         }
     }
 }
@@ -948,6 +1276,9 @@ fn riccati_kkt<'a, T: Real, const NX: usize, const NU: usize>(
         l,
         v,
         dx,
+        row_x: &[],
+        row_u: &[],
+        nc: 0,
     }
 }
 

@@ -12,6 +12,9 @@ pub enum Status {
     MaxIterations,
     /// The QP stopped at its iteration limit; its (strictly feasible) last iterate was applied.
     QpNotConverged,
+    /// Solved, but the path constraints could not all be met: the soft slacks are positive
+    /// (`SolveInfo::slack_max` says by how much).
+    Softened,
 }
 
 /// Why a call failed. After any error the solver's command is the model's safe input.
@@ -34,6 +37,8 @@ pub enum Error {
     InvalidSettings(&'static str),
     /// `feedback` was called without a successful `prepare` since the last feedback.
     NotPrepared,
+    /// A path constraint or its Jacobian is NaN or infinite at the iterate.
+    NonFiniteConstraint,
 }
 
 impl From<QpError> for Error {
@@ -53,12 +58,14 @@ impl From<QpError> for Error {
 }
 
 impl Status {
-    /// A short machine-readable name (`converged`, `max_iterations`, `qp_not_converged`).
+    /// A short machine-readable name (`converged`, `max_iterations`, `qp_not_converged`,
+    /// `softened`).
     pub fn as_str(&self) -> &'static str {
         match self {
             Status::Converged => "converged",
             Status::MaxIterations => "max_iterations",
             Status::QpNotConverged => "qp_not_converged",
+            Status::Softened => "softened",
         }
     }
 }
@@ -75,6 +82,7 @@ impl Error {
             Error::StageOutOfRange => "stage_out_of_range",
             Error::InvalidSettings(_) => "invalid_settings",
             Error::NotPrepared => "not_prepared",
+            Error::NonFiniteConstraint => "non_finite_constraint",
         }
     }
 }
@@ -98,6 +106,7 @@ impl core::fmt::Display for Error {
             Error::StageOutOfRange => f.write_str("stage index out of range"),
             Error::InvalidSettings(what) => write!(f, "invalid setting: {what}"),
             Error::NotPrepared => f.write_str("feedback called before prepare"),
+            Error::NonFiniteConstraint => f.write_str("non-finite path constraint"),
         }
     }
 }

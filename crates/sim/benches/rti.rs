@@ -114,6 +114,9 @@ fn bench(c: &mut Criterion) {
             l: &mut ls,
             v: &mut vs,
             dx: &mut dxs,
+            row_x: &[],
+            row_u: &[],
+            nc: 0,
         };
         c.bench_function(&format!("riccati_factor_n{n}"), |bn| {
             bn.iter(|| kkt.factor(black_box(&[])))

@@ -91,6 +91,9 @@ fn riccati_operations_equal_the_dense_condensed_ones() {
         l: &mut ls,
         v: &mut vs,
         dx: &mut dxs,
+        row_x: &[],
+        row_u: &[],
+        nc: 0,
     };
     let z: Vec<f64> = (0..nv).map(|_| lcg(&mut seed)).collect();
     // grad: H z + g.

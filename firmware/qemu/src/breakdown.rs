@@ -193,6 +193,9 @@ fn riccati_pieces(
         l: l_flat.as_chunks_mut::<NU>().0.as_chunks_mut::<NU>().0,
         v: v_flat.as_chunks_mut::<NU>().0,
         dx: dx_flat.as_chunks_mut::<NX>().0,
+        row_x: &[],
+        row_u: &[],
+        nc: 0,
     };
     let c0 = count();
     let ok = sys.factor(&[]);

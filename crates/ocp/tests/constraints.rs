@@ -1,0 +1,440 @@
+//! Soft path constraints: exact Jacobians, the interior-point method with general rows against
+//! analytic solutions and an independent optimality test, the two QP paths against each other,
+//! and infeasible constraint sets.
+
+use nanompc_ocp::constraints::{PathConstraints, linearize_row};
+use nanompc_ocp::linalg::packed_len;
+use nanompc_ocp::qp::{
+    DenseKkt, IpmSettings, IpmVectors, QpStatus, SoftRows, ipm_vectors_len, soft_rows_len,
+    solve_ipm,
+};
+use nanompc_ocp::{
+    Erk, LsqCost, Model, Ocp, QpMethod, RtiSolver, Scalar, SolverSettings, Status,
+    buffer_len_constrained,
+};
+
+struct Rng(u64);
+impl Rng {
+    fn unit(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn range(&mut self, a: f64, b: f64) -> f64 {
+        a + (b - a) * self.unit()
+    }
+}
+
+/// A dense QP with soft rows: solves it with `solve_ipm` and returns (z, sigma, info).
+#[allow(clippy::too_many_arguments)]
+fn solve_dense(
+    n: usize,
+    hp: &[f64],
+    g: &[f64],
+    lb: &[f64],
+    ub: &[f64],
+    gm: &[f64],
+    c: &[f64],
+    l1: &[f64],
+    l2: &[f64],
+) -> (Vec<f64>, Vec<f64>, nanompc_ocp::QpInfo<f64>) {
+    let m = c.len();
+    let mut l = vec![0.0; packed_len(n)];
+    let mut hw = vec![0.0; packed_len(n)];
+    let mut sys = DenseKkt::new(n, hp, g, &mut l);
+    sys.g_rows = gm;
+    sys.m = m;
+    sys.hw = &mut hw;
+    let on = vec![1.0; m];
+    let mut rbuf = vec![0.0; soft_rows_len(m)];
+    let mut rows = SoftRows::from_slice(m, c, l1, l2, &on, &mut rbuf).unwrap();
+    let mut vbuf = vec![0.0; ipm_vectors_len(n)];
+    let mut w = IpmVectors::from_slice(n, &mut vbuf).unwrap();
+    let gs = 1.0 + g.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    let info = solve_ipm(
+        &mut sys,
+        lb,
+        ub,
+        Some(&mut rows),
+        gs,
+        &mut w,
+        &IpmSettings::default(),
+        false,
+    )
+    .unwrap();
+    (w.z.to_vec(), rows.sig.to_vec(), info)
+}
+
+#[test]
+fn one_variable_analytic() {
+    // min 0.5 z^2 - 2 z, soft z <= 1.
+    let inf = f64::INFINITY;
+    let cases = [
+        // (l1, l2, z*, slack*)
+        (10.0, 0.0, 1.0, 0.0), // exact penalty: multiplier 1 < 10
+        (0.5, 0.0, 1.5, 0.5),  // z - 2 + 0.5 = 0
+        (0.0, 1.0, 1.5, 0.5),  // z - 2 + (z - 1) = 0
+        (0.5, 1.0, 1.25, 0.25),
+    ];
+    for (l1, l2, zs, ss) in cases {
+        let (z, sig, info) = solve_dense(
+            1,
+            &[1.0],
+            &[-2.0],
+            &[-inf],
+            &[inf],
+            &[1.0],
+            &[-1.0],
+            &[l1],
+            &[l2],
+        );
+        assert_eq!(info.status, QpStatus::Solved, "{l1} {l2}: {info:?}");
+        assert!((z[0] - zs).abs() < 1e-7, "l1={l1} l2={l2}: z={}", z[0]);
+        assert!((sig[0] - ss).abs() < 1e-7, "l1={l1} l2={l2}: s={}", sig[0]);
+        assert!((info.slack_max - ss).abs() < 1e-7);
+    }
+}
+
+/// The exact-penalty objective of the soft QP.
+#[allow(clippy::too_many_arguments)]
+fn objective(
+    n: usize,
+    h: &[f64],
+    g: &[f64],
+    gm: &[f64],
+    c: &[f64],
+    l1: &[f64],
+    l2: &[f64],
+    z: &[f64],
+) -> f64 {
+    let mut f = 0.0;
+    for i in 0..n {
+        f += g[i] * z[i];
+        for j in 0..n {
+            f += 0.5 * z[i] * h[i * n + j] * z[j];
+        }
+    }
+    for r in 0..c.len() {
+        let v = c[r] + (0..n).map(|i| gm[r * n + i] * z[i]).sum::<f64>();
+        let v = v.max(0.0);
+        f += l1[r] * v + 0.5 * l2[r] * v * v;
+    }
+    f
+}
+
+#[test]
+fn random_soft_qps_are_optimal() {
+    // No feasible perturbation of the solution lowers the exact-penalty objective, and the
+    // reported slacks are the rows' violations.
+    let mut rng = Rng(7);
+    for trial in 0..200 {
+        let n = 2 + trial % 5;
+        let m = 1 + trial % 4;
+        // H = M M' + I.
+        let mm: Vec<f64> = (0..n * n).map(|_| rng.range(-1.0, 1.0)).collect();
+        let mut h = vec![0.0; n * n];
+        for i in 0..n {
+            for j in 0..n {
+                h[i * n + j] = (0..n).map(|k| mm[i * n + k] * mm[j * n + k]).sum::<f64>()
+                    + if i == j { 1.0 } else { 0.0 };
+            }
+        }
+        let mut hp = vec![0.0; packed_len(n)];
+        let mut p = 0;
+        for i in 0..n {
+            for j in 0..=i {
+                hp[p] = h[i * n + j];
+                p += 1;
+            }
+        }
+        let g: Vec<f64> = (0..n).map(|_| rng.range(-3.0, 3.0)).collect();
+        let lb: Vec<f64> = (0..n).map(|_| rng.range(-2.0, -0.5)).collect();
+        let ub: Vec<f64> = (0..n).map(|_| rng.range(0.5, 2.0)).collect();
+        let gm: Vec<f64> = (0..m * n).map(|_| rng.range(-1.0, 1.0)).collect();
+        let c: Vec<f64> = (0..m).map(|_| rng.range(-1.0, 0.5)).collect();
+        let l1: Vec<f64> = (0..m).map(|_| rng.range(0.0, 5.0)).collect();
+        let l2: Vec<f64> = (0..m).map(|_| rng.range(0.0, 2.0) + 0.01).collect();
+        let (z, sig, info) = solve_dense(n, &hp, &g, &lb, &ub, &gm, &c, &l1, &l2);
+        assert_eq!(info.status, QpStatus::Solved, "trial {trial}: {info:?}");
+        let f0 = objective(n, &h, &g, &gm, &c, &l1, &l2, &z);
+        for _ in 0..60 {
+            let eps = [1e-4, 1e-2, 0.3][rng.unit() as usize % 3];
+            let zp: Vec<f64> = (0..n)
+                .map(|i| (z[i] + eps * rng.range(-1.0, 1.0)).clamp(lb[i], ub[i]))
+                .collect();
+            let f1 = objective(n, &h, &g, &gm, &c, &l1, &l2, &zp);
+            assert!(f1 >= f0 - 1e-7, "trial {trial}: {f1} < {f0}");
+        }
+        for r in 0..m {
+            let v = c[r] + (0..n).map(|i| gm[r * n + i] * z[i]).sum::<f64>();
+            assert!((sig[r] - v.max(0.0)).abs() < 1e-6, "trial {trial} row {r}");
+        }
+    }
+}
+
+/// A double integrator `[p, v]`, `u = [a]`.
+struct Di;
+impl Model<f64, 2, 1> for Di {
+    type Param = ();
+    fn dynamics<S: Scalar<f64>>(&self, x: &[S; 2], u: &[S; 1], _: &(), dx: &mut [S; 2]) {
+        dx[0] = x[1];
+        dx[1] = u[0];
+    }
+    fn safe_input(&self, _: &()) -> [f64; 1] {
+        [0.0]
+    }
+}
+
+/// `p <= p_max` (row 0) and `v^2 <= v_max^2` (row 1, nonlinear).
+#[derive(Clone, Copy)]
+struct Limits {
+    p_max: f64,
+    v_max: f64,
+    l1: f64,
+}
+impl PathConstraints<f64, 2, 1> for Limits {
+    fn rows(&self) -> usize {
+        2
+    }
+    fn eval<S: Scalar<f64>>(&self, i: usize, _: usize, _: f64, x: &[S; 2], u: &[S; 1]) -> S {
+        match i {
+            0 => x[0] - self.p_max + u[0] * 0.0,
+            _ => x[1] * x[1] - self.v_max * self.v_max,
+        }
+    }
+    fn penalty(&self, _: usize) -> (f64, f64) {
+        (self.l1, 1.0)
+    }
+}
+
+#[test]
+fn jacobians_match_finite_differences() {
+    /// A nonlinear row in x and u: an obstacle-like distance.
+    struct Ring;
+    impl PathConstraints<f64, 2, 1> for Ring {
+        fn rows(&self) -> usize {
+            1
+        }
+        fn eval<S: Scalar<f64>>(&self, _: usize, k: usize, t: f64, x: &[S; 2], u: &[S; 1]) -> S {
+            let dx = x[0] - (0.3 + 0.1 * t + k as f64 * 0.01);
+            let d = (dx * dx + x[1] * x[1] * 0.5 + u[0] * u[0] * 0.2).sqrt();
+            S::cst(0.4) - d + (x[1] * u[0]).sin() * 0.1
+        }
+        fn penalty(&self, _: usize) -> (f64, f64) {
+            (1.0, 0.0)
+        }
+    }
+    let mut rng = Rng(3);
+    for _ in 0..50 {
+        let x = [rng.range(-1.0, 1.0), rng.range(-1.0, 1.0)];
+        let u = [rng.range(-1.0, 1.0)];
+        let (h, cx, cu) = linearize_row(&Ring, 0, 2, 0.2, &x, &u);
+        let f = |x: [f64; 2], u: [f64; 1]| Ring.eval::<f64>(0, 2, 0.2, &x, &u);
+        assert!((h - f(x, u)).abs() < 1e-15);
+        let e = 1e-6;
+        for i in 0..2 {
+            let (mut xp, mut xm) = (x, x);
+            xp[i] += e;
+            xm[i] -= e;
+            let fd = (f(xp, u) - f(xm, u)) / (2.0 * e);
+            assert!((cx[i] - fd).abs() < 1e-7, "dh/dx{i}: {} vs {fd}", cx[i]);
+        }
+        let fd = (f(x, [u[0] + e]) - f(x, [u[0] - e])) / (2.0 * e);
+        assert!((cu[0] - fd).abs() < 1e-7, "dh/du: {} vs {fd}", cu[0]);
+    }
+}
+
+fn di_solver(
+    method: QpMethod,
+    lim: Limits,
+) -> RtiSolver<f64, Di, Erk<f64, 4>, Vec<f64>, 2, 1, Limits> {
+    let ocp = Ocp {
+        n: 20,
+        tf: 2.0,
+        cost: LsqCost::diagonal([10.0, 1.0], [0.01], [10.0, 1.0]),
+        u_min: [-2.0],
+        u_max: [2.0],
+    };
+    let settings = SolverSettings {
+        qp_method: method,
+        ..SolverSettings::default()
+    };
+    let buf = vec![0.0; buffer_len_constrained(2, 1, ocp.n, method, 2)];
+    RtiSolver::with_constraints(Di, Erk::rk4(1), (), ocp, settings, lim, buf).unwrap()
+}
+
+#[test]
+fn state_and_speed_limits_hold_on_both_qp_paths() {
+    // Reference at p = 1 behind a wall at p = 0.6 and a speed limit of 0.5 m/s: the full SQP
+    // stops at the wall, never faster than the limit, and both QP paths agree.
+    let lim = Limits {
+        p_max: 0.6,
+        v_max: 0.5,
+        l1: 100.0,
+    };
+    let mut sols = Vec::new();
+    for method in [QpMethod::Condensed, QpMethod::Riccati] {
+        let mut s = di_solver(method, lim);
+        for k in 0..20 {
+            s.set_reference(k, &[1.0, 0.0], &[0.0]).unwrap();
+        }
+        s.set_terminal_reference(&[1.0, 0.0]);
+        let x0 = [0.0, 0.0];
+        s.initialize(&x0, &[0.0]);
+        let info = s.solve(&x0).unwrap();
+        assert_eq!(info.status, Status::Converged, "{method:?}: {info:?}");
+        assert!(info.slack_max < 1e-6, "{info:?}");
+        let xs: Vec<[f64; 2]> = (0..=20).map(|k| s.state(k).unwrap()).collect();
+        for x in &xs {
+            assert!(x[0] <= 0.6 + 1e-6, "{method:?}: p = {}", x[0]);
+            assert!(x[1].abs() <= 0.5 + 1e-6, "{method:?}: v = {}", x[1]);
+        }
+        // The wall is reached: the last state sits on it.
+        assert!((xs[20][0] - 0.6).abs() < 2e-3, "{method:?}: {:?}", xs[20]);
+        assert!(s.constraint_max() <= 1e-6);
+        sols.push(xs);
+    }
+    for k in 0..=20 {
+        for i in 0..2 {
+            assert!((sols[0][k][i] - sols[1][k][i]).abs() < 1e-7, "stage {k}");
+        }
+    }
+}
+
+#[test]
+fn rti_steps_agree_between_qp_paths() {
+    let lim = Limits {
+        p_max: 0.6,
+        v_max: 0.5,
+        l1: 100.0,
+    };
+    let (mut a, mut b) = (
+        di_solver(QpMethod::Condensed, lim),
+        di_solver(QpMethod::Riccati, lim),
+    );
+    for s in [&mut a, &mut b] {
+        for k in 0..20 {
+            s.set_reference(k, &[1.0, 0.0], &[0.0]).unwrap();
+        }
+        s.set_terminal_reference(&[1.0, 0.0]);
+        s.initialize(&[0.0, 0.0], &[0.0]);
+    }
+    let mut x = [0.0, 0.0];
+    let mut iters = 0;
+    for _ in 0..30 {
+        a.prepare().unwrap();
+        b.prepare().unwrap();
+        let ia = a.feedback(&x).unwrap();
+        let ib = b.feedback(&x).unwrap();
+        assert_eq!(ia.status, ib.status);
+        assert_eq!(ia.qp_iterations, ib.qp_iterations);
+        iters += ia.qp_iterations;
+        let (ua, ub) = (a.command()[0], b.command()[0]);
+        assert!((ua - ub).abs() < 1e-7, "{ua} vs {ub}");
+        // Plant: the model itself over one interval.
+        let dt = 0.1;
+        x = [x[0] + dt * x[1] + 0.5 * dt * dt * ua, x[1] + dt * ua];
+    }
+    // The constraints were active (the QP ran) and the closed loop respects them.
+    assert!(iters > 0);
+    assert!(x[0] <= 0.6 + 5e-3 && x[0] > 0.55, "{x:?}");
+}
+
+#[test]
+fn infeasible_constraints_give_positive_slacks_and_say_so() {
+    // p <= -0.5 while the vehicle is at p = 0: the first stages cannot satisfy it.
+    let lim = Limits {
+        p_max: -0.5,
+        v_max: 10.0,
+        l1: 10.0,
+    };
+    for method in [QpMethod::Condensed, QpMethod::Riccati] {
+        let mut s = di_solver(method, lim);
+        let x0 = [0.0, 0.0];
+        s.initialize(&x0, &[0.0]);
+        s.prepare().unwrap();
+        let info = s.feedback(&x0).unwrap();
+        assert_eq!(info.status, Status::Softened, "{method:?}: {info:?}");
+        // Stage 0 is the measured state: its row is violated by exactly 0.5.
+        assert!(
+            (info.slack_max - 0.5).abs() < 1e-6,
+            "{method:?}: {}",
+            info.slack_max
+        );
+        assert!(s.command()[0].is_finite());
+        // The vehicle is driven towards the allowed side at full braking.
+        assert!((s.command()[0] + 2.0).abs() < 1e-6, "{}", s.command()[0]);
+    }
+}
+
+#[test]
+fn bad_penalties_and_non_finite_rows_are_errors() {
+    let ocp = Ocp {
+        n: 5,
+        tf: 1.0,
+        cost: LsqCost::diagonal([1.0, 1.0], [0.1], [1.0, 1.0]),
+        u_min: [-1.0],
+        u_max: [1.0],
+    };
+    let bad = Limits {
+        p_max: 0.0,
+        v_max: 1.0,
+        l1: -1.0,
+    };
+    let buf = vec![0.0; buffer_len_constrained(2, 1, 5, QpMethod::Auto, 2)];
+    let r = RtiSolver::with_constraints(
+        Di,
+        Erk::rk4(1),
+        (),
+        ocp,
+        SolverSettings::default(),
+        bad,
+        buf,
+    );
+    assert!(matches!(r, Err(nanompc_ocp::Error::InvalidSettings(_))));
+    // Too small a buffer for the rows.
+    let small = vec![0.0; nanompc_ocp::buffer_len(2, 1, 5)];
+    let ok = Limits {
+        p_max: 0.0,
+        v_max: 1.0,
+        l1: 1.0,
+    };
+    let r = RtiSolver::with_constraints(
+        Di,
+        Erk::rk4(1),
+        (),
+        ocp,
+        SolverSettings::default(),
+        ok,
+        small,
+    );
+    assert!(matches!(r, Err(nanompc_ocp::Error::BufferTooSmall)));
+    // A NaN limit: the preparation fails with the constraint error and the safe command.
+    let nan = Limits {
+        p_max: f64::NAN,
+        v_max: 1.0,
+        l1: 1.0,
+    };
+    let buf = vec![0.0; buffer_len_constrained(2, 1, 5, QpMethod::Auto, 2)];
+    let mut s = RtiSolver::with_constraints(
+        Di,
+        Erk::rk4(1),
+        (),
+        ocp,
+        SolverSettings::default(),
+        nan,
+        buf,
+    )
+    .unwrap();
+    assert_eq!(
+        s.prepare().unwrap_err(),
+        nanompc_ocp::Error::NonFiniteConstraint
+    );
+    assert_eq!(s.command(), [0.0]);
+    // Fixed: the solver recovers.
+    s.constraints_mut().p_max = 0.5;
+    s.prepare().unwrap();
+    assert!(s.feedback(&[0.0, 0.0]).is_ok());
+}
