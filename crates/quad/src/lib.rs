@@ -12,6 +12,7 @@
 #![warn(missing_docs)]
 
 pub mod attitude;
+pub mod constraints;
 pub mod flatness;
 pub mod mixer;
 pub mod obstacles;
@@ -20,6 +21,7 @@ pub mod rate_model;
 pub mod rate_sens;
 pub mod rigid_body;
 
+pub use constraints::QuadConstraints;
 pub use flatness::{FlatRef, full_state_reference};
 pub use mixer::{Allocation, Mixer, Wrench};
 pub use obstacles::{Obstacle, Shape, Wall};
