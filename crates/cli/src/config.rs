@@ -405,6 +405,8 @@ pub enum ScenarioParams {
     Figure8(Figure8Params),
     /// A trajectory file (no parameters besides its path).
     File,
+    /// An obstacle scenario (`pillar`, `crossing`, `corridor`): reference and world as built in.
+    Obstacles,
 }
 
 impl ScenarioParams {
@@ -478,6 +480,7 @@ impl ScenarioParams {
             "figure8" => fig8(Figure8::default(), 0.0),
             "figure8-fast" => fig8(Figure8::FAST, nanompc_traj::FAST_RAMP_S),
             FILE_SCENARIO => ScenarioParams::File,
+            n if scenario::OBSTACLE_NAMES.contains(&n) => ScenarioParams::Obstacles,
             _ => return None,
         })
     }
@@ -491,7 +494,7 @@ impl ScenarioParams {
             ScenarioParams::Helix(_) => "helix",
             ScenarioParams::Circle(_) => "circle",
             ScenarioParams::Figure8(_) => "figure8",
-            ScenarioParams::File => return None,
+            ScenarioParams::File | ScenarioParams::Obstacles => return None,
         })
     }
 }
@@ -918,8 +921,9 @@ impl RunSpec {
     fn set_scenario(&mut self, name: &str) -> Result<(), String> {
         self.scenario = ScenarioSpec::named(name).ok_or_else(|| {
             format!(
-                "unknown scenario `{name}`: allowed {}|{FILE_SCENARIO} (see `nanompc scenarios`)",
-                scenario::NAMES.join("|")
+                "unknown scenario `{name}`: allowed {}|{}|{FILE_SCENARIO} (see `nanompc scenarios`)",
+                scenario::NAMES.join("|"),
+                scenario::OBSTACLE_NAMES.join("|")
             )
         })?;
         Ok(())
@@ -1048,7 +1052,7 @@ impl RunSpec {
                     ScenarioParams::Helix(p) => sf.helix.iter().for_each(|t| t.apply(p)),
                     ScenarioParams::Circle(p) => sf.circle.iter().for_each(|t| t.apply(p)),
                     ScenarioParams::Figure8(p) => sf.figure8.iter().for_each(|t| t.apply(p)),
-                    ScenarioParams::File => {}
+                    ScenarioParams::File | ScenarioParams::Obstacles => {}
                 }
             }
         }
@@ -1348,7 +1352,7 @@ impl RunSpec {
                 c.real(&key("height_m"), p.height_m, Closed(-BIG), Closed(BIG), "m");
                 c.real(&key("ramp_s"), p.ramp_s, Closed(0.0), Closed(60.0), "s");
             }
-            ScenarioParams::File => {}
+            ScenarioParams::File | ScenarioParams::Obstacles => {}
         }
     }
 
@@ -1496,6 +1500,8 @@ impl RunSpec {
                     b(name, Box::new(f), scenario::DURATION_S)
                 }
             }
+            ScenarioParams::Obstacles => Scenario::by_name(name)
+                .ok_or_else(|| CliError::msg(format!("unknown obstacle scenario `{name}`")))?,
             ScenarioParams::File => {
                 let path = sc
                     .path
@@ -1677,7 +1683,11 @@ impl RunSpec {
         w.kv(
             "name",
             &qs(&sc.name),
-            &format!("{}|{FILE_SCENARIO}", scenario::NAMES.join("|")),
+            &format!(
+                "{}|{}|{FILE_SCENARIO}",
+                scenario::NAMES.join("|"),
+                scenario::OBSTACLE_NAMES.join("|")
+            ),
         );
         if let Some(p) = &sc.path {
             w.kv(
@@ -1786,7 +1796,7 @@ impl RunSpec {
                     "smooth start from rest over this many s, [0, 60]",
                 );
             }
-            ScenarioParams::File => {}
+            ScenarioParams::File | ScenarioParams::Obstacles => {}
         }
     }
 }
@@ -1967,7 +1977,7 @@ mod tests {
     #[test]
     fn every_preset_validates_and_round_trips() {
         for p in PRESETS {
-            for name in scenario::NAMES {
+            for name in scenario::NAMES.iter().chain(&scenario::OBSTACLE_NAMES) {
                 let mut s = RunSpec::preset(p).unwrap();
                 s.set_scenario(name).unwrap();
                 s.validate().unwrap();

@@ -268,7 +268,7 @@ where
 /// The scenario list of `nanompc scenarios` and `sim --list`.
 pub fn scenario_list() -> String {
     let mut s = String::from("scenarios (nanompc sim NAME):\n");
-    for n in scenario::NAMES {
+    for n in scenario::NAMES.iter().chain(&scenario::OBSTACLE_NAMES) {
         s.push_str(&format!(
             "  {n:<20} {}\n",
             scenario::describe(n).unwrap_or("")
@@ -301,8 +301,9 @@ pub fn parse_scenario(arg: &str) -> Result<ScenarioSpec, CliError> {
         return Ok(ScenarioSpec::file(config::absolute(p)));
     }
     Err(CliError::msg(format!(
-        "unknown scenario `{arg}`: allowed {} or a path to a .csv trajectory file (nanompc scenarios)",
-        scenario::NAMES.join(", ")
+        "unknown scenario `{arg}`: allowed {}, {} or a path to a .csv trajectory file (nanompc scenarios)",
+        scenario::NAMES.join(", "),
+        scenario::OBSTACLE_NAMES.join(", ")
     )))
 }
 

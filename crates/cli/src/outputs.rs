@@ -7,7 +7,8 @@ use crate::progress::Progress;
 use nanompc_plot::{Figure, LogData, PlotOptions};
 use nanompc_sim::campaign::{self, ControllerKind, ControllerSet};
 use nanompc_sim::log::write_csv;
-use nanompc_sim::nmpc::NmpcController;
+use nanompc_sim::nmpc::{ConstraintConfig, NmpcController};
+use nanompc_sim::obstacle_plant::{ObstaclePlant, ObstacleSource};
 use nanompc_sim::plant13::PlantConfig;
 use nanompc_sim::summary::Summary;
 use nanompc_sim::{RatePlant, RunOptions, RunResult, run_with};
@@ -55,25 +56,45 @@ pub fn fly(spec: &RunSpec, progress: &mut Progress, label: &str) -> Result<Outco
             .map_err(cerr)?;
         progress.update(label, 1, 1);
         let summary = Summary::of(&o.result, &set.nmpc, &realistic_description(&pc))
-            .with_crash(o.crash.map(|c| (c.t_s, c.reason.as_str())));
+            .with_crash(o.crash.map(|c| (c.t_s, c.reason.as_str())))
+            .with_obstacle_dist(o.min_obstacle_dist_m);
         return Ok(Outcome {
             spec,
             run: o.result,
             summary,
         });
     }
-    let config = spec.nmpc_config();
-    let mut ctl = NmpcController::new(config.clone())
+    let mut config = spec.nmpc_config();
+    if scenario.world.is_some() && config.constraints.is_none() {
+        config.constraints = Some(ConstraintConfig::obstacles());
+    }
+    let ctl = NmpcController::new(config.clone())
         .map_err(|e| CliError::msg(format!("controller configuration: {e}")))?;
-    let mut plant = RatePlant::new(&config.vehicle, scenario.initial, spec.plant.substeps);
+    let plant = RatePlant::new(&config.vehicle, scenario.initial, spec.plant.substeps);
     let opts = RunOptions {
         duration_s: None,
         gravity_m_s2: config.vehicle.gravity_m_s2,
     };
-    let run = run_with(&mut ctl, &mut plant, &scenario, &opts, &mut |d, t| {
-        progress.update(label, d, t)
-    });
-    let summary = Summary::of(&run, &config, &spec.plant_description());
+    let mut report = |d, t| progress.update(label, d, t);
+    let (run, min_dist, crash) = match &scenario.world {
+        None => {
+            let (mut ctl, mut plant) = (ctl, plant);
+            let run = run_with(&mut ctl, &mut plant, &scenario, &opts, &mut report);
+            (run, None, None)
+        }
+        Some(world) => {
+            let mut plant =
+                ObstaclePlant::new(plant, world.clone(), ObstacleSource::ranger(), DEFAULT_SEED)
+                    .map_err(CliError::msg)?;
+            let mut ctl = ctl.with_obstacle_feed(plant.feed());
+            let run = run_with(&mut ctl, &mut plant, &scenario, &opts, &mut report);
+            let crash = plant.collided().map(|t| (t, "collision"));
+            (run, Some(plant.min_clearance_m()), crash)
+        }
+    };
+    let summary = Summary::of(&run, &config, &spec.plant_description())
+        .with_crash(crash)
+        .with_obstacle_dist(min_dist);
     Ok(Outcome { spec, run, summary })
 }
 

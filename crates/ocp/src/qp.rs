@@ -574,6 +574,9 @@ impl<'a, T> SoftRows<'a, T> {
     }
 }
 
+/// Starting soft slack of a row, as a fraction of its floor (module docs).
+const ROW_SIG_FLOOR: f64 = 0.1;
+
 /// One soft row at the current iterate: multiplier `mu`, row slack `t`, soft slack `sig` and its
 /// multiplier `pi`, weights, primal residual `rp = c + G z - sig + t` and slack stationarity
 /// residual `rs = l1 + l2 sig - mu - pi`.
@@ -764,13 +767,15 @@ pub fn solve_ipm<T: Real, K: KktSystem<T>>(
                 r.omega[j] = T::ZERO;
                 continue;
             }
+            // Dual feasible (mu + pi = l1 + l2 sig) with equal products mu t = pi sig.
             let v = r.c[j] + r.gz[j];
             let f = T::of(0.1) * (T::ONE + v.abs());
-            r.sig[j] = v.max(T::ZERO) + f;
-            r.t[j] = (-v).max(T::ZERO) + f;
-            let half = T::of(0.5) * (r.l1[j] + r.l2[j] * r.sig[j]);
-            r.mu[j] = half.max(floor);
-            r.pi[j] = half.max(floor);
+            r.sig[j] = v.max(T::ZERO) + T::of(ROW_SIG_FLOOR) * f;
+            r.t[j] = r.sig[j] - v;
+            let total = (r.l1[j] + r.l2[j] * r.sig[j]).max(floor);
+            let (t, sg) = (r.t[j], r.sig[j]);
+            r.mu[j] = total * sg / (t + sg);
+            r.pi[j] = total * t / (t + sg);
         }
     }
 
@@ -785,6 +790,8 @@ pub fn solve_ipm<T: Real, K: KktSystem<T>>(
         rp: ub[i] - w.z[i] - w.t[i],
     };
     let mut iterations = 0;
+    let mut plain = false;
+    let mut kkt_hist = [T::INFINITY; 4];
     loop {
         // Residuals at the current iterate.
         sys.grad(w.z, w.rd);
@@ -845,6 +852,13 @@ pub fn solve_ipm<T: Real, K: KktSystem<T>>(
                 slack_max,
             });
         }
+        // Stagnation guard: Mehrotra's second-order corrector can cycle on degenerate problems
+        // (many nearly dependent active rows); after the KKT residual has failed to halve over
+        // four iterations, the rest of the solve uses the plain centred direction.
+        if iterations >= 4 && !(kkt < T::of(0.5) * kkt_hist[iterations % 4]) {
+            plain = true;
+        }
+        kkt_hist[iterations % 4] = kkt;
         iterations += 1;
         let mu = if n_bounds > 0 {
             comp_sum / T::from_usize(n_bounds)
@@ -977,7 +991,7 @@ pub fn solve_ipm<T: Real, K: KktSystem<T>>(
                 smu - rw.pi * rw.sig - so * d.2 * d.3,
             )
         };
-        let mut so = T::ONE;
+        let mut so = if plain { T::ZERO } else { T::ONE };
         let mut alpha = T::INFINITY;
         for attempt in 0..2 {
             for i in 0..n {

@@ -27,8 +27,9 @@ use crate::baseline_pid::{CascadedPid, PidConfig};
 use crate::controller::{Command, Controller, StepStats};
 use crate::disturbance::{Rng, streams};
 use crate::metrics::Metrics;
-use crate::nmpc::{NmpcConfig, NmpcController, ReferenceMode};
-use crate::plant::State;
+use crate::nmpc::{ConstraintConfig, NmpcConfig, NmpcController, ReferenceMode};
+use crate::obstacle_plant::{ObstacleFeed, ObstaclePlant, ObstacleSource};
+use crate::plant::{Plant, State};
 use crate::plant13::{Crash, CrashReason, PlantConfig, PlantError, RealisticPlant};
 use crate::runner::{RunOptions, RunResult, run_with};
 use crate::scenario::Scenario;
@@ -170,6 +171,7 @@ pub fn ground_start(scenario: Scenario, takeoff_s: f64) -> Scenario {
         initial: State::at_rest([p0[0], p0[1], 0.0]),
         duration_s: scenario.duration_s + takeoff_s,
         settled_from_s: scenario.settled_from_s + takeoff_s,
+        world: scenario.world.map(|w| w.delayed(takeoff_s)),
     }
 }
 
@@ -303,6 +305,12 @@ pub struct ControllerSet {
     pub nmpc_prediction: Option<PredictorConfig>,
     /// Latency compensation for the baselines too (the firmware has none: off by default).
     pub baseline_prediction: Option<PredictorConfig>,
+    /// Where the NMPC's obstacle estimates come from in scenarios with obstacles (default: the
+    /// multi-ranger deck and tracker).
+    pub obstacles: ObstacleSource,
+    /// The NMPC's path constraints in scenarios with obstacles (when `nmpc.constraints` is
+    /// `None`).
+    pub obstacle_constraints: ConstraintConfig,
 }
 
 /// The control period of the realistic runs, s (100 Hz).
@@ -325,6 +333,8 @@ impl ControllerSet {
             baseline_guard: GuardConfig::for_vehicle(vehicle, NOMINAL_LATENCY_S),
             nmpc_prediction: Some(Self::predictor(vehicle, NOMINAL_LATENCY_S)),
             baseline_prediction: None,
+            obstacles: ObstacleSource::ranger(),
+            obstacle_constraints: ConstraintConfig::obstacles(),
         }
     }
 
@@ -693,15 +703,21 @@ impl<C: Controller> Controller for Guarded<C> {
 
 /// The controller of `kind` from `set`, fed by `link`, behind the safety layer, for a vehicle
 /// whose motors start at `initial_thrust_n` (0 on the ground, the hover thrust in the air).
+/// With `obstacles`, the NMPC reads its obstacle estimates from that feed.
 pub fn build_controller(
     kind: ControllerKind,
     set: &ControllerSet,
     link: SensorLink,
     initial_thrust_n: f64,
+    obstacles: Option<ObstacleFeed>,
 ) -> Result<Box<dyn Controller>, CampaignError> {
     let inner: Box<dyn Controller> = match kind {
         ControllerKind::Nmpc => {
-            Box::new(NmpcController::new(set.nmpc.clone()).map_err(CampaignError::Nmpc)?)
+            let c = NmpcController::new(set.nmpc.clone()).map_err(CampaignError::Nmpc)?;
+            Box::new(match obstacles {
+                Some(f) => c.with_obstacle_feed(f),
+                None => c,
+            })
         }
         ControllerKind::Pid => Box::new(CascadedPid::new(set.pid.clone())),
         ControllerKind::Geometric => Box::new(GeometricController::new(set.geometric.clone())),
@@ -741,6 +757,10 @@ pub struct RunSummary {
     pub effort_thrust_rms_n: f64,
     /// RMS of the commanded body rates' norm, rad/s.
     pub effort_rates_rms_rad_s: f64,
+    /// Smallest distance of the body to an obstacle surface or wall, m (scenarios with
+    /// obstacles only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub min_obstacle_dist_m: Option<f64>,
 }
 
 /// A finished run on the realistic plant.
@@ -758,6 +778,8 @@ pub struct RunOutcome {
     pub seed: u64,
     /// The summary.
     pub summary: RunSummary,
+    /// Smallest distance of the body to an obstacle surface or wall (scenarios with obstacles).
+    pub min_obstacle_dist_m: Option<f64>,
 }
 
 fn summarize_run(
@@ -789,6 +811,7 @@ fn summarize_run(
         crash_reason: crash.map(|c| c.reason.as_str()),
         effort_thrust_rms_n: thrust,
         effort_rates_rms_rad_s: rates,
+        min_obstacle_dist_m: None,
     }
 }
 
@@ -813,20 +836,46 @@ pub fn run_one_with(
     seed: u64,
 ) -> Result<RunOutcome, CampaignError> {
     let v = plant_cfg.nominal_vehicle()?;
-    let mut plant = RealisticPlant::new(plant_cfg, scenario.initial, seed)?;
+    let plant = RealisticPlant::new(plant_cfg, scenario.initial, seed)?;
     let thrust0 = if plant.on_ground() {
         0.0
     } else {
         v.hover_thrust_n()
     };
-    let mut ctrl = build_controller(kind, set, plant.sensor_link(), thrust0)?;
     let opts = RunOptions {
         duration_s: None,
         gravity_m_s2: v.gravity_m_s2,
     };
-    let result = run_with(ctrl.as_mut(), &mut plant, scenario, &opts, &mut |_, _| {});
-    let crash = plant.crash();
-    let summary = summarize_run(kind, &result, crash, v.hover_thrust_n());
+    let link = plant.sensor_link();
+    let (result, crash, min_dist) = match &scenario.world {
+        None => {
+            let mut plant = plant;
+            let mut ctrl = build_controller(kind, set, link, thrust0, None)?;
+            let result = run_with(ctrl.as_mut(), &mut plant, scenario, &opts, &mut |_, _| {});
+            (result, plant.crash(), None)
+        }
+        Some(world) => {
+            let mut plant = ObstaclePlant::new(plant, world.clone(), set.obstacles.clone(), seed)
+                .map_err(CampaignError::Invalid)?;
+            let mut set = set.clone();
+            if set.nmpc.constraints.is_none() {
+                set.nmpc.constraints = Some(set.obstacle_constraints);
+            }
+            let mut ctrl = build_controller(kind, &set, link, thrust0, Some(plant.feed()))?;
+            let result = run_with(ctrl.as_mut(), &mut plant, scenario, &opts, &mut |_, _| {});
+            let crash = plant.inner().crash().or_else(|| {
+                plant.collided().map(|t_s| Crash {
+                    t_s,
+                    reason: CrashReason::Collision,
+                    vz_m_s: plant.state().vel[2],
+                    tilt_deg: plant.inner().tilt_deg(),
+                })
+            });
+            (result, crash, Some(plant.min_clearance_m()))
+        }
+    };
+    let mut summary = summarize_run(kind, &result, crash, v.hover_thrust_n());
+    summary.min_obstacle_dist_m = min_dist;
     Ok(RunOutcome {
         kind,
         result,
@@ -834,6 +883,7 @@ pub fn run_one_with(
         plant: plant_cfg.clone(),
         seed,
         summary,
+        min_obstacle_dist_m: min_dist,
     })
 }
 

@@ -27,6 +27,13 @@ pub struct StepStats {
     pub status: &'static str,
     /// Whether the step failed (an error; the command is then the safe fallback).
     pub failed: bool,
+    /// The largest soft slack of the path constraints in the step's QP (0 without).
+    pub slack_max: f64,
+    /// How far the measured state violates the controller's path constraints: the largest row
+    /// value `h(x)` when positive, else 0 (0 without constraints).
+    pub constraint_violation: f64,
+    /// Whether any path-constraint row is in force (active obstacle, limit).
+    pub constrained: bool,
 }
 
 /// A feedback controller run at a fixed period.

@@ -14,6 +14,9 @@
 //!   the fast helix and figure-8) and trajectory files.
 //! - [`log`]: the per-step CSV log; [`summary`]: what the CLI prints and writes as JSON
 //!   (metrics, crash, configuration).
+//! - [`world`]: true obstacles and walls, clearances and exact ray casts; [`ranger`]: the
+//!   multi-ranger deck; [`tracker`]: obstacle estimates from its readings; [`obstacle_plant`]:
+//!   a plant among obstacles (estimates fed to the controller, collision checks).
 
 #![warn(missing_docs)]
 
@@ -25,13 +28,17 @@ pub mod disturbance;
 pub mod log;
 pub mod metrics;
 pub mod nmpc;
+pub mod obstacle_plant;
 pub mod plant;
 pub mod plant13;
+pub mod ranger;
 pub mod rate_loop;
 pub mod runner;
 pub mod scenario;
 pub mod sensors;
 pub mod summary;
+pub mod tracker;
+pub mod world;
 
 pub use controller::{Command, Controller, StepStats};
 pub use nmpc::ReferenceMode;

@@ -78,6 +78,16 @@ pub struct Metrics {
     pub failures: usize,
     /// Steps whose QP stopped at its iteration limit.
     pub qp_not_converged: usize,
+    /// Largest violation of the controller's path constraints by the measured state (the
+    /// largest positive row value `h(x)`: metres for obstacles, walls and the floor; 0 without
+    /// constraints).
+    pub constraint_violation_max: f64,
+    /// Largest soft slack of any step's QP (0 without constraints).
+    pub slack_max: f64,
+    /// Steps whose QP had to soften the constraints (status `softened`).
+    pub softened_steps: usize,
+    /// Steps with at least one path-constraint row in force.
+    pub constrained_steps: usize,
 }
 
 impl Metrics {
@@ -122,6 +132,13 @@ impl Metrics {
                 .iter()
                 .filter(|r| r.stats.status == "qp_not_converged")
                 .count(),
+            constraint_violation_max: rows
+                .iter()
+                .map(|r| r.stats.constraint_violation)
+                .fold(0.0, f64::max),
+            slack_max: rows.iter().map(|r| r.stats.slack_max).fold(0.0, f64::max),
+            softened_steps: rows.iter().filter(|r| r.stats.status == "softened").count(),
+            constrained_steps: rows.iter().filter(|r| r.stats.constrained).count(),
         }
     }
 }

@@ -14,13 +14,14 @@
 //!   `q` / `-q` ambiguity.
 
 use crate::controller::{Command, Controller, StepStats};
+use crate::obstacle_plant::ObstacleFeed;
 use crate::plant::State;
 use nanompc_ocp::{
     AnyErk, Error, Integrator, IpmSettings, LsqCost, Model, Ocp, QpMethod, RtiSolver,
     SolverSettings, WarmStart,
 };
 use nanompc_quad::flatness::full_state_reference_after;
-use nanompc_quad::{FlatRef, NU, NX, RateErk, RateModel, RateParams, Vehicle};
+use nanompc_quad::{FlatRef, NU, NX, QuadConstraints, RateErk, RateModel, RateParams, Vehicle};
 use nanompc_traj::Trajectory;
 use std::time::Instant;
 
@@ -61,6 +62,94 @@ pub struct NmpcConfig {
     /// Control period in s; `None`: one shooting interval `tf / N`. A different period runs the
     /// controller at that rate while the horizon keeps its own grid of `N` intervals of `tf / N`.
     pub control_period_s: Option<f64>,
+    /// Soft path constraints (limits and obstacle keep-out); `None`: unconstrained.
+    pub constraints: Option<ConstraintConfig>,
+}
+
+/// The NMPC's soft path constraints (rows of [`QuadConstraints`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ConstraintConfig {
+    /// Altitude floor in m.
+    pub z_min_m: Option<f64>,
+    /// Speed limit in m/s.
+    pub v_max_m_s: Option<f64>,
+    /// Tilt limit in degrees.
+    pub tilt_max_deg: Option<f64>,
+    /// Distance kept from obstacle surfaces and walls, m (the vehicle's radius plus safety).
+    pub margin_m: f64,
+    /// Obstacles farther than this (from their surface) are left out, m.
+    pub reach_m: f64,
+    /// Linear slack penalty.
+    pub l1: f64,
+    /// Quadratic slack penalty.
+    pub l2: f64,
+}
+
+impl ConstraintConfig {
+    /// The obstacle scenarios' set: floor at 0 m, 2 m/s, 45 deg, 0.15 m margin (0.05 m body
+    /// radius + 0.10 m), obstacles within 3 m, penalties 200 (linear) and 500 (quadratic).
+    pub fn obstacles() -> Self {
+        Self {
+            z_min_m: Some(0.0),
+            v_max_m_s: Some(2.0),
+            tilt_max_deg: Some(45.0),
+            margin_m: 0.15,
+            reach_m: 3.0,
+            l1: 200.0,
+            l2: 500.0,
+        }
+    }
+
+    /// Checks the values (finite, positive where they must be).
+    pub fn validate(&self) -> Result<(), Error> {
+        let pos = |v: f64| v > 0.0 && v.is_finite();
+        if self.z_min_m.is_some_and(|v| !v.is_finite()) {
+            return Err(Error::InvalidSettings(
+                "constraints.z_min_m: must be finite",
+            ));
+        }
+        if self.v_max_m_s.is_some_and(|v| !pos(v)) {
+            return Err(Error::InvalidSettings(
+                "constraints.v_max_m_s: must be positive",
+            ));
+        }
+        if self.tilt_max_deg.is_some_and(|v| !(v > 0.0 && v < 180.0)) {
+            return Err(Error::InvalidSettings(
+                "constraints.tilt_max_deg: in (0, 180)",
+            ));
+        }
+        let margin_ok = self.margin_m >= 0.0 && self.margin_m.is_finite();
+        if !margin_ok || !pos(self.reach_m) {
+            return Err(Error::InvalidSettings(
+                "constraints: margin_m >= 0 and reach_m > 0, finite",
+            ));
+        }
+        let weights_ok = self.l1 >= 0.0
+            && self.l2 >= 0.0
+            && self.l1 + self.l2 > 0.0
+            && (self.l1 + self.l2).is_finite();
+        if !weights_ok {
+            return Err(Error::InvalidSettings(
+                "constraints: l1, l2 >= 0, finite, not both 0",
+            ));
+        }
+        Ok(())
+    }
+
+    /// The rows for the solver.
+    pub fn rows(&self) -> QuadConstraints<f64> {
+        let mut c = QuadConstraints::new();
+        c.z_min = self.z_min_m;
+        c.v_max = self.v_max_m_s;
+        if let Some(t) = self.tilt_max_deg {
+            c = c.with_tilt_max_deg(t);
+        }
+        c.margin_m = self.margin_m;
+        c.reach_m = self.reach_m;
+        c.l1 = self.l1;
+        c.l2 = self.l2;
+        c
+    }
 }
 
 /// What the controller is asked to track besides position and velocity (module docs).
@@ -162,6 +251,7 @@ impl NmpcConfig {
             sensitivities: Sensitivities::Structured,
             reference: ReferenceMode::Plain,
             control_period_s: None,
+            constraints: None,
         }
     }
 
@@ -179,7 +269,9 @@ impl NmpcConfig {
 /// The NMPC controller.
 #[derive(Debug)]
 pub struct NmpcController {
-    solver: RtiSolver<f64, RateModel, RateIntegrator, Vec<f64>, NX, NU>,
+    solver: Solver,
+    /// Obstacle estimates, read at every step (constraints only).
+    feed: Option<ObstacleFeed>,
     config: NmpcConfig,
     initialized: bool,
     /// Stage 0 of the previous step's flatness reference (quaternion sign continuity).
@@ -228,11 +320,36 @@ impl NmpcController {
             qp_method: config.qp_method,
             ..SolverSettings::default()
         };
-        let buf =
-            vec![0.0; nanompc_ocp::buffer_len_for(NX, NU, config.horizon.max(1), config.qp_method)];
-        let solver = RtiSolver::new(RateModel, integrator, RateParams::of(v), ocp, settings, buf)?;
+        let rows = match &config.constraints {
+            Some(c) => {
+                c.validate()?;
+                c.rows()
+            }
+            None => QuadConstraints::none(),
+        };
+        let nc = nanompc_ocp::PathConstraints::<f64, NX, NU>::rows(&rows);
+        let buf = vec![
+            0.0;
+            nanompc_ocp::buffer_len_constrained(
+                NX,
+                NU,
+                config.horizon.max(1),
+                config.qp_method,
+                nc
+            )
+        ];
+        let solver = RtiSolver::with_constraints(
+            RateModel,
+            integrator,
+            RateParams::of(v),
+            ocp,
+            settings,
+            rows,
+            buf,
+        )?;
         Ok(Self {
             solver,
+            feed: None,
             config,
             initialized: false,
             last_flat: None,
@@ -245,8 +362,40 @@ impl NmpcController {
     }
 
     /// The underlying solver.
-    pub fn solver(&self) -> &RtiSolver<f64, RateModel, RateIntegrator, Vec<f64>, NX, NU> {
+    pub fn solver(&self) -> &Solver {
         &self.solver
+    }
+
+    /// Reads obstacle estimates from `feed` at every step (they become keep-out rows when the
+    /// configuration has constraints).
+    pub fn with_obstacle_feed(mut self, feed: ObstacleFeed) -> Self {
+        self.feed = Some(feed);
+        self
+    }
+
+    /// Replaces the obstacles and walls (centres at time `t_est_s`, predicted to `t_s`, the
+    /// current instant) around the vehicle at `pos`; no effect without constraints.
+    pub fn set_obstacles(
+        &mut self,
+        t_s: f64,
+        pos: &[f64; 3],
+        t_est_s: f64,
+        obstacles: &[nanompc_quad::Obstacle<f64>],
+        walls: &[nanompc_quad::Wall<f64>],
+    ) {
+        if self.config.constraints.is_none() {
+            return;
+        }
+        let age = t_s - t_est_s;
+        let mut now = [nanompc_quad::Obstacle::sphere([0.0; 3], 1.0);
+            nanompc_quad::constraints::MAX_OBSTACLES * 4];
+        let k = obstacles.len().min(now.len());
+        for (d, o) in now.iter_mut().zip(obstacles) {
+            *d = o.predicted(age);
+        }
+        self.solver
+            .constraints_mut()
+            .set_obstacles(pos, &now[..k], walls);
     }
 
     /// Writes the stage references for a solve at time `t` (module docs); `state` is the
@@ -321,6 +470,10 @@ impl Controller for NmpcController {
             self.initialized = true;
         }
         self.set_references(t, state, reference);
+        if let Some(feed) = &self.feed {
+            let est = feed.get();
+            self.set_obstacles(t, &state.pos, est.t_s, &est.obstacles, &est.walls);
+        }
         let t0 = Instant::now();
         let prep = self.solver.prepare();
         let t1 = Instant::now();
@@ -340,11 +493,17 @@ impl Controller for NmpcController {
             Ok(info) => {
                 stats.qp_iters = info.qp_iterations;
                 stats.status = info.status.as_str();
+                stats.slack_max = info.slack_max;
             }
             Err(e) => {
                 stats.status = e.as_str();
                 stats.failed = true;
             }
+        }
+        if self.config.constraints.is_some() {
+            let h = self.solver.constraints().violation(&x0, 0.0);
+            stats.constraint_violation = h.max(0.0);
+            stats.constrained = self.solver.constraint_max() > -1e9;
         }
         (
             Command {
@@ -355,3 +514,6 @@ impl Controller for NmpcController {
         )
     }
 }
+
+/// The NMPC's solver type.
+pub type Solver = RtiSolver<f64, RateModel, RateIntegrator, Vec<f64>, NX, NU, QuadConstraints<f64>>;

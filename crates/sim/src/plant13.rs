@@ -249,6 +249,8 @@ pub enum CrashReason {
     Flipped,
     /// The state became non-finite.
     Diverged,
+    /// The body touched an obstacle or wall (`obstacle_plant`).
+    Collision,
 }
 
 impl CrashReason {
@@ -258,6 +260,7 @@ impl CrashReason {
             CrashReason::HardLanding => "hard_landing",
             CrashReason::Flipped => "flipped",
             CrashReason::Diverged => "diverged",
+            CrashReason::Collision => "collision",
         }
     }
 
@@ -267,6 +270,7 @@ impl CrashReason {
             "hard_landing" => Some(CrashReason::HardLanding),
             "flipped" => Some(CrashReason::Flipped),
             "diverged" => Some(CrashReason::Diverged),
+            "collision" => Some(CrashReason::Collision),
             _ => None,
         }
     }

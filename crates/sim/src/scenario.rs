@@ -2,10 +2,20 @@
 //!
 //! Every scenario starts at rest, level, at the reference's position at t = 0, except `hover`
 //! and `takeoff-cruise-land`, which start on the ground (z = 0) below it.
+//!
+//! ## Obstacle scenarios
+//! `pillar`, `crossing` and `corridor` ([`OBSTACLE_NAMES`]) come with a true [`World`]
+//! ([`world_of`]) that their reference runs into: a drone following the reference exactly would
+//! collide, so flying them without a collision takes a controller that avoids obstacles. Each
+//! flies along x at 1 m height on a cruise profile ([`cruise`]: a quintic-smoothstep speed ramp
+//! of [`CRUISE_RAMP_S`], constant speed, the mirrored ramp, then a hold), from rest to rest.
 
 use crate::plant::State;
+use crate::world::World;
+use nanompc_quad::{Obstacle, Wall};
 use nanompc_traj::{
-    Circle, Figure8, FileError, Helix, Hover, Steps, TakeoffCruiseLand, Trajectory,
+    Circle, Figure8, FileError, Helix, Hover, Piece, PiecewisePoly, Sample, Steps,
+    TakeoffCruiseLand, TrajError, Trajectory,
 };
 use std::path::Path;
 
@@ -31,6 +41,9 @@ pub struct Scenario {
     pub duration_s: f64,
     /// Errors from this time on count as "settled".
     pub settled_from_s: f64,
+    /// The true obstacles and walls of an obstacle scenario ([`world_of`]; times as the
+    /// reference's), `None` for every other scenario.
+    pub world: Option<World>,
 }
 
 impl core::fmt::Debug for Scenario {
@@ -38,6 +51,7 @@ impl core::fmt::Debug for Scenario {
         f.debug_struct("Scenario")
             .field("name", &self.name)
             .field("duration_s", &self.duration_s)
+            .field("world", &self.world)
             .finish()
     }
 }
@@ -53,6 +67,13 @@ pub const NAMES: [&str; 8] = [
     "helix-fast",
     "figure8-fast",
 ];
+
+/// The obstacle scenarios [`Scenario::by_name`] also knows (not in [`NAMES`]); their worlds are
+/// [`world_of`].
+pub const OBSTACLE_NAMES: [&str; 3] = ["pillar", "crossing", "corridor"];
+
+/// Length in s of the speed ramps of the obstacle scenarios' [`cruise`] profiles.
+pub const CRUISE_RAMP_S: f64 = 1.5;
 
 /// The paper's four experiments, in the paper's order.
 pub const PAPER: [&str; 4] = ["hover", "steps", "takeoff-cruise-land", "helix"];
@@ -79,6 +100,187 @@ pub fn describe(name: &str) -> Option<&'static str> {
         "figure8-fast" => {
             "fast figure-8: 2 m x 1 m, 3.05 s per figure (0.92 g lateral), 4 s smooth start, 20 s"
         }
+        "pillar" => {
+            "(0, 0, 1) -> (4, 0, 1) m, cruise 0.9 m/s, through a pillar of radius 0.15 m at \
+             (2, 0.05), 10 s"
+        }
+        "crossing" => {
+            "(0, 0, 1) -> (4, 0, 1) m, cruise 0.6 m/s; a ball of radius 0.2 m crosses at 0.5 m/s, \
+             on the path at (2, 0, 1) m at t = 4 s, 11 s"
+        }
+        "corridor" => {
+            "along a corridor between walls at y = +-0.5 m, x 0.5 -> 4.5 m at 0.5 m/s, weaving \
+             +-0.6 m (wavelength 2 m, grown in over the first metre) through the walls, 12 s"
+        }
+        _ => return None,
+    })
+}
+
+/// The rest-to-rest cruise along the straight line from `a` to `b` (m): the speed rises from 0
+/// to `speed_m_s` over `ramp_s` along the quintic smoothstep `10 u^3 - 15 u^4 + 6 u^5`
+/// (acceleration and jerk zero at both ends of the ramp, peak acceleration
+/// `1.875 speed / ramp`), holds, falls back to 0 the same way and arrives at `b` at rest; then
+/// `b` is held for `hold_s` (0: no hold piece; a [`PiecewisePoly`] holds its end anyway, and
+/// its `duration_s` is then the end of the motion). Yaw 0. Each ramp covers
+/// `speed_m_s * ramp_s / 2`; the motion lasts `|b - a| / speed_m_s + ramp_s`. Errors: a
+/// non-finite or non-positive speed or ramp, a negative or non-finite hold, or a distance
+/// shorter than `speed_m_s * ramp_s` ([`TrajError::BadDuration`]).
+pub fn cruise(
+    a: [f64; 3],
+    b: [f64; 3],
+    speed_m_s: f64,
+    ramp_s: f64,
+    hold_s: f64,
+) -> Result<PiecewisePoly, TrajError> {
+    let d = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+    let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+    let (v, tr) = (speed_m_s, ramp_s);
+    let cruise_s = (len - v * tr) / v;
+    let ok = |x: f64| x > 0.0 && x.is_finite();
+    if !(ok(v) && ok(tr) && (hold_s == 0.0 || ok(hold_s)) && ok(len) && ok(cruise_s)) {
+        return Err(TrajError::BadDuration { piece: 0 });
+    }
+    let e = d.map(|x| x / len);
+    // Distance along the line as a polynomial in the piece's local time, per piece.
+    let ramp_up = [
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        2.5 * v / tr.powi(3),
+        -3.0 * v / tr.powi(4),
+        v / tr.powi(5),
+        0.0,
+    ];
+    let flat = [0.0, v, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+    let ramp_down = [
+        0.0,
+        v,
+        0.0,
+        0.0,
+        -2.5 * v / tr.powi(3),
+        3.0 * v / tr.powi(4),
+        -v / tr.powi(5),
+        0.0,
+    ];
+    let starts = [0.0, 0.5 * v * tr, len - 0.5 * v * tr];
+    let piece = |s0: f64, c: &[f64; 8], duration_s: f64| {
+        let mut coeffs = [[0.0; 8]; 4];
+        for ax in 0..3 {
+            for k in 0..8 {
+                coeffs[ax][k] = e[ax] * c[k];
+            }
+            coeffs[ax][0] += a[ax] + e[ax] * s0;
+        }
+        Piece { duration_s, coeffs }
+    };
+    let pieces = [
+        piece(starts[0], &ramp_up, tr),
+        piece(starts[1], &flat, cruise_s),
+        piece(starts[2], &ramp_down, tr),
+        Piece::hold(b, 0.0, hold_s),
+    ];
+    PiecewisePoly::from_pieces(if hold_s > 0.0 { &pieces } else { &pieces[..3] })
+}
+
+/// A path along x with a lateral sine of the distance flown: `x(t)` and `z(t)` from `along`,
+/// `y = y0 + amplitude s((x - x0) / envelope) sin(2 pi (x - x0) / wavelength)` with the septic
+/// smoothstep `s` (0 before `x0`, 1 after `x0 + envelope`, C3), so that the weave grows in
+/// smoothly. At rest wherever `along` is; derivatives by the Leibniz and chain rules up to snap.
+#[derive(Clone, Debug)]
+struct Weave {
+    along: PiecewisePoly,
+    x0: f64,
+    y0: f64,
+    amplitude_m: f64,
+    wavelength_m: f64,
+    envelope_m: f64,
+}
+
+/// The septic smoothstep `35 u^4 - 84 u^5 + 70 u^6 - 20 u^7` and its first four derivatives at
+/// `u` (0 and 1 outside `[0, 1]`, derivatives 0).
+fn septic(u: f64) -> [f64; 5] {
+    if !(u > 0.0) {
+        return [0.0; 5];
+    }
+    if u >= 1.0 {
+        return [1.0, 0.0, 0.0, 0.0, 0.0];
+    }
+    const C: [f64; 8] = [0.0, 0.0, 0.0, 0.0, 35.0, -84.0, 70.0, -20.0];
+    core::array::from_fn(|j| {
+        (j..8)
+            .map(|k| {
+                let falling: f64 = ((k - j + 1)..=k).map(|m| m as f64).product();
+                C[k] * falling * u.powi((k - j) as i32)
+            })
+            .sum()
+    })
+}
+
+impl Weave {
+    /// `f(x) = y - y0` and its first four derivatives in x.
+    fn lateral(&self, x: f64) -> [f64; 5] {
+        let k = 2.0 * core::f64::consts::PI / self.wavelength_m;
+        let ph = k * (x - self.x0);
+        // g_j = a k^j sin(ph + j pi / 2); e_j = s^(j) / envelope^j.
+        let g: [f64; 5] = core::array::from_fn(|j| {
+            let (sn, cs) = ph.sin_cos();
+            let v = [sn, cs, -sn, -cs][j % 4];
+            self.amplitude_m * k.powi(j as i32) * v
+        });
+        let sv = septic((x - self.x0) / self.envelope_m);
+        let e: [f64; 5] = core::array::from_fn(|j| sv[j] / self.envelope_m.powi(j as i32));
+        const BINOM: [[f64; 5]; 5] = [
+            [1.0, 0.0, 0.0, 0.0, 0.0],
+            [1.0, 1.0, 0.0, 0.0, 0.0],
+            [1.0, 2.0, 1.0, 0.0, 0.0],
+            [1.0, 3.0, 3.0, 1.0, 0.0],
+            [1.0, 4.0, 6.0, 4.0, 1.0],
+        ];
+        core::array::from_fn(|n| (0..=n).map(|j| BINOM[n][j] * e[j] * g[n - j]).sum())
+    }
+}
+
+impl Trajectory for Weave {
+    fn sample(&self, t: f64) -> Sample {
+        let mut s = self.along.sample(t);
+        let f = self.lateral(s.pos[0]);
+        let (x1, x2, x3, x4) = (s.vel[0], s.acc[0], s.jerk[0], s.snap[0]);
+        // Faa di Bruno up to the fourth derivative of f(x(t)).
+        s.pos[1] = self.y0 + f[0];
+        s.vel[1] = f[1] * x1;
+        s.acc[1] = f[2] * x1 * x1 + f[1] * x2;
+        s.jerk[1] = f[3] * x1.powi(3) + 3.0 * f[2] * x1 * x2 + f[1] * x3;
+        s.snap[1] = f[4] * x1.powi(4)
+            + 6.0 * f[3] * x1 * x1 * x2
+            + f[2] * (3.0 * x2 * x2 + 4.0 * x1 * x3)
+            + f[1] * x4;
+        s
+    }
+
+    fn duration_s(&self) -> Option<f64> {
+        self.along.duration_s()
+    }
+}
+
+/// The true world of an obstacle scenario ([`OBSTACLE_NAMES`]), `None` for any other name.
+/// Times are the scenario's own (t = 0 at the reference's start): a run that starts earlier
+/// (a take-off first) shifts it with [`World::delayed`].
+///
+/// - `pillar`: a vertical cylinder of radius 0.15 m through (2.0, 0.05).
+/// - `crossing`: a ball of radius 0.2 m, centre (2.0, -2.0, 1.0) m at t = 0, moving at
+///   (0, 0.5, 0) m/s: on the path at (2, 0, 1) at t = 4 s.
+/// - `corridor`: walls y = 0.5 m (normal -y) and y = -0.5 m (normal +y).
+pub fn world_of(name: &str) -> Option<World> {
+    Some(match name {
+        "pillar" => World::new().with_obstacle(Obstacle::cylinder(2.0, 0.05, 0.15)),
+        "crossing" => World::new()
+            .with_obstacle(Obstacle::sphere([2.0, -2.0, 1.0], 0.2).moving([0.0, 0.5, 0.0])),
+        "corridor" => {
+            let left = Wall::new([0.0, 0.5, 0.0], [0.0, -1.0, 0.0])?;
+            let right = Wall::new([0.0, -0.5, 0.0], [0.0, 1.0, 0.0])?;
+            World::new().with_wall(left).with_wall(right)
+        }
         _ => return None,
     })
 }
@@ -98,6 +300,7 @@ impl Scenario {
             initial: State::at_rest(start),
             duration_s,
             settled_from_s: SETTLED_FROM_S.min(0.5 * duration_s),
+            world: None,
         }
     }
 
@@ -105,6 +308,13 @@ impl Scenario {
     #[must_use]
     pub fn starting_at(mut self, pos: [f64; 3]) -> Self {
         self.initial = State::at_rest(pos);
+        self
+    }
+
+    /// The same scenario among the obstacles and walls of `world`.
+    #[must_use]
+    pub fn with_world(mut self, world: World) -> Self {
+        self.world = Some(world);
         self
     }
 
@@ -163,9 +373,71 @@ impl Scenario {
         Self::new("figure8-fast", Box::new(Figure8::fast()), DURATION_S)
     }
 
-    /// A scenario by name ([`NAMES`]), or `None`.
+    /// `pillar`: (0, 0, 1) -> (4, 0, 1) m on a [`cruise`] at 0.9 m/s (ramps of
+    /// [`CRUISE_RAMP_S`]; at rest at B from 5.94 s, passing x = 2 at 2.97 s), held until 10 s;
+    /// settled from 6 s. Its world ([`world_of`]) has a pillar on the way.
+    pub fn pillar() -> Self {
+        Self::obstacle_cruise("pillar", 0.9, 10.0, 6.0)
+    }
+
+    /// `crossing`: (0, 0, 1) -> (4, 0, 1) m on a [`cruise`] at 0.6 m/s (at rest at B from
+    /// 8.17 s; at x = 1.95 at t = 4 s), held until 11 s; settled from 8.5 s. Its world has a
+    /// ball crossing the path.
+    pub fn crossing() -> Self {
+        Self::obstacle_cruise("crossing", 0.6, 11.0, 8.5)
+    }
+
+    /// `corridor`: x from 0.5 to 4.5 m at y = 0, z = 1 m on a [`cruise`] at 0.5 m/s (at rest
+    /// from 9.5 s), with `y = 0.6 s((x - 0.5) / 1) sin(2 pi (x - 0.5) / 2)` m on top (`s` the
+    /// septic smoothstep: the weave grows in over the first metre; crests at x = 1.0 (+0.3 m),
+    /// 2.0 (-0.6 m), 3.0 (+0.6 m), 4.0 (-0.6 m); 1.48 m/s^2 lateral at cruise), held until
+    /// 12 s; settled from 9.5 s. Its world has walls at y = +-0.5 m: the reference leaves the
+    /// corridor by 0.1 m at the last three crests, the first after about 1.3 m of flight, so the
+    /// side rangers have seen both walls by then.
+    pub fn corridor() -> Self {
+        let (a, b) = ([0.5, 0.0, 1.0], [4.5, 0.0, 1.0]);
+        let reference: Box<dyn Trajectory + Send + Sync> =
+            match cruise(a, b, 0.5, CRUISE_RAMP_S, 0.0) {
+                Ok(along) => Box::new(Weave {
+                    along,
+                    x0: 0.5,
+                    y0: 0.0,
+                    amplitude_m: 0.6,
+                    wavelength_m: 2.0,
+                    envelope_m: 1.0,
+                }),
+                // Never taken (constant, valid arguments): hold the start.
+                Err(_) => Box::new(Hover { pos: a, yaw: 0.0 }),
+            };
+        let s = Self::new("corridor", reference, 12.0).settled_from(9.5);
+        match world_of("corridor") {
+            Some(w) => s.with_world(w),
+            None => s,
+        }
+    }
+
+    /// A cruise from (0, 0, 1) to (4, 0, 1) m at `speed`, `duration_s` in all.
+    fn obstacle_cruise(name: &str, speed: f64, duration_s: f64, settled_s: f64) -> Self {
+        let (a, b) = ([0.0, 0.0, 1.0], [4.0, 0.0, 1.0]);
+        let reference: Box<dyn Trajectory + Send + Sync> =
+            match cruise(a, b, speed, CRUISE_RAMP_S, 0.0) {
+                Ok(p) => Box::new(p),
+                // Never taken (constant, valid arguments): hold the start.
+                Err(_) => Box::new(Hover { pos: a, yaw: 0.0 }),
+            };
+        let s = Self::new(name, reference, duration_s).settled_from(settled_s);
+        match world_of(name) {
+            Some(w) => s.with_world(w),
+            None => s,
+        }
+    }
+
+    /// A scenario by name ([`NAMES`], [`OBSTACLE_NAMES`]), or `None`.
     pub fn by_name(name: &str) -> Option<Self> {
         Some(match name {
+            "pillar" => Self::pillar(),
+            "crossing" => Self::crossing(),
+            "corridor" => Self::corridor(),
             "hover" => Self::hover(),
             "steps" => Self::steps(),
             "takeoff-cruise-land" => Self::takeoff_cruise_land(),
@@ -196,6 +468,18 @@ impl Scenario {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn septic_derivatives() {
+        // At u = 0.5: 35/16 - 84/32 + 70/64 - 20/128 = 0.5; s' = 140/8 - 420/16 + 420/32 -
+        // 140/64 = 2.1875; s'' = 0 by symmetry.
+        let s = septic(0.5);
+        assert!((s[0] - 0.5).abs() < 1e-12);
+        assert!((s[1] - 2.1875).abs() < 1e-12);
+        assert!(s[2].abs() < 1e-12);
+        assert_eq!(septic(-1.0), [0.0; 5]);
+        assert_eq!(septic(2.0), [1.0, 0.0, 0.0, 0.0, 0.0]);
+    }
 
     #[test]
     fn every_name_builds_and_is_described() {

@@ -95,8 +95,13 @@ pub struct Summary {
     pub crashed: bool,
     /// Crash time in s (`null` without a crash).
     pub crash_t_s: Option<f64>,
-    /// Crash reason (`hard_landing`, `flipped`, `diverged`; `null` without a crash).
+    /// Crash reason (`hard_landing`, `flipped`, `diverged`, `collision`; `null` without a
+    /// crash).
     pub crash_reason: Option<&'static str>,
+    /// Smallest distance of the vehicle's body (a sphere of `obstacle_plant`'s body radius) to
+    /// the nearest obstacle surface or wall over the run, m (`null` without obstacles);
+    /// negative: a collision.
+    pub min_obstacle_dist_m: Option<f64>,
     /// The configuration that ran.
     pub config: ConfigSummary,
 }
@@ -117,6 +122,7 @@ impl Summary {
             crashed: false,
             crash_t_s: None,
             crash_reason: None,
+            min_obstacle_dist_m: None,
             config: ConfigSummary::of(config, plant),
         }
     }
@@ -127,6 +133,14 @@ impl Summary {
             self.crashed = true;
             self.crash_t_s = Some(t);
             self.crash_reason = Some(reason);
+        }
+        self
+    }
+
+    /// The same summary with the run's smallest obstacle distance (no change for `None`).
+    pub fn with_obstacle_dist(mut self, d: Option<f64>) -> Self {
+        if d.is_some() {
+            self.min_obstacle_dist_m = d;
         }
         self
     }
@@ -192,6 +206,17 @@ impl Summary {
             "  failures               {} (QP not converged: {})",
             m.failures, m.qp_not_converged
         );
+        if let Some(d) = self.min_obstacle_dist_m {
+            let _ = writeln!(
+                s,
+                "  obstacles              closest {} m; constraint violation max {} m, slack max {}; {} constrained / {} softened steps",
+                metres(d),
+                metres(m.constraint_violation_max),
+                metres(m.slack_max),
+                m.constrained_steps,
+                m.softened_steps
+            );
+        }
         match (self.crash_t_s, self.crash_reason) {
             (Some(t), Some(r)) if self.crashed => {
                 let _ = write!(s, "  crashed                yes, at {t:.3} s ({r})");

@@ -152,6 +152,7 @@ fn nmpc_run(
         initial: State::at_rest([0.0, 0.0, 1.0]),
         duration_s: seconds,
         settled_from_s: 0.0,
+        world: None,
     };
     run_one(ControllerKind::Nmpc, &sc, plant, 1).unwrap()
 }

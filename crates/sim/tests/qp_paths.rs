@@ -135,6 +135,69 @@ fn riccati_operations_equal_the_dense_condensed_ones() {
             );
         }
     }
+
+    // General rows: Riccati's G z, G' v and the factor of H + D + G' W G against a dense G
+    // built column by column and a dense Cholesky factor.
+    let nc = 3;
+    let m = (n + 1) * nc;
+    let row_x: Vec<[f64; NX]> = (0..m)
+        .map(|_| core::array::from_fn(|_| lcg(&mut seed)))
+        .collect();
+    let row_u: Vec<[f64; NU]> = (0..m)
+        .map(|j| core::array::from_fn(|_| if j >= n * nc { 0.0 } else { lcg(&mut seed) }))
+        .collect();
+    ric.row_x = &row_x;
+    ric.row_u = &row_u;
+    ric.nc = nc;
+    assert_eq!(ric.rows(), m);
+    let mut gm = vec![0.0; m * nv];
+    for c in 0..nv {
+        let mut e = vec![0.0; nv];
+        e[c] = 1.0;
+        let mut col = vec![0.0; m];
+        ric.rows_mul(&e, &mut col);
+        for j in 0..m {
+            gm[j * nv + c] = col[j];
+        }
+    }
+    let v: Vec<f64> = (0..m).map(|_| lcg(&mut seed)).collect();
+    let mut gtv = vec![0.0; nv];
+    ric.rows_tmul_add(&v, &mut gtv);
+    for c in 0..nv {
+        let dense: f64 = (0..m).map(|j| gm[j * nv + c] * v[j]).sum();
+        assert!(
+            (dense - gtv[c]).abs() < 1e-10,
+            "G'v[{c}]: {dense} vs {}",
+            gtv[c]
+        );
+    }
+    let w: Vec<f64> = (0..m).map(|_| 50.0 * (1.0 + lcg(&mut seed))).collect();
+    let mut hw = h.clone();
+    let mut pk = 0;
+    for i in 0..nv {
+        for k in 0..=i {
+            hw[pk] += (0..m)
+                .map(|j| w[j] * gm[j * nv + i] * gm[j * nv + k])
+                .sum::<f64>();
+            pk += 1;
+        }
+    }
+    let mut l = vec![0.0; packed_len(nv)];
+    assert!(cholesky_packed(nv, &hw, &d, &mut l));
+    assert!(ric.factor_rows(&d, &w));
+    let mut xd = z.clone();
+    cholesky_solve_packed(nv, &l, &mut xd);
+    let mut xr = z.clone();
+    ric.solve(&mut xr);
+    let scale = xd.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+    for i in 0..nv {
+        assert!(
+            (xd[i] - xr[i]).abs() <= 1e-8 * scale,
+            "rows solve[{i}]: {} vs {}",
+            xd[i],
+            xr[i]
+        );
+    }
 }
 
 fn fly(method: QpMethod, n: usize, scenario: Scenario) -> (Metrics, Vec<&'static str>) {
