@@ -162,6 +162,8 @@ pub struct DenseKkt<'a, T> {
     pub m: usize,
     /// Scratch for `H + G' diag(w) G` (`packed_len(n)`); needed only with rows.
     pub hw: &'a mut [T],
+    /// Row mask (1 in, 0 out); empty: every row.
+    pub row_on: &'a [T],
 }
 
 impl<'a, T> DenseKkt<'a, T> {
@@ -175,6 +177,7 @@ impl<'a, T> DenseKkt<'a, T> {
             g_rows: &[],
             m: 0,
             hw: &mut [],
+            row_on: &[],
         }
     }
 }
@@ -228,6 +231,10 @@ impl<T: Real> KktSystem<T> for DenseKkt<'_, T> {
     fn rows_mul(&mut self, z: &[T], out: &mut [T]) {
         let n = self.n;
         for (j, o) in out.iter_mut().enumerate().take(self.m) {
+            if !self.row_on.is_empty() && self.row_on[j] == T::ZERO {
+                *o = T::ZERO;
+                continue;
+            }
             let row = &self.g_rows[j * n..(j + 1) * n];
             let mut acc = T::ZERO;
             for i in 0..n {
@@ -239,7 +246,7 @@ impl<T: Real> KktSystem<T> for DenseKkt<'_, T> {
     fn rows_tmul_add(&mut self, v: &[T], out: &mut [T]) {
         let n = self.n;
         for (j, &vj) in v.iter().enumerate().take(self.m) {
-            if vj == T::ZERO {
+            if vj == T::ZERO || (!self.row_on.is_empty() && self.row_on[j] == T::ZERO) {
                 continue;
             }
             let row = &self.g_rows[j * n..(j + 1) * n];

@@ -55,6 +55,9 @@ pub struct RiccatiKkt<'a, T, const NX: usize, const NU: usize> {
     pub row_u: &'a [[T; NU]],
     /// Rows per stage.
     pub nc: usize,
+    /// Row mask (1 in, 0 out) for [`KktSystem::rows_mul`] and [`KktSystem::rows_tmul_add`];
+    /// empty: every row.
+    pub row_on: &'a [T],
 }
 
 /// Storage [`RiccatiKkt`] needs for horizon `n`, in `T`s: `Y`, `L`, one input and one state
@@ -190,6 +193,10 @@ impl<T: Real, const NX: usize, const NU: usize> KktSystem<T> for RiccatiKkt<'_, 
         let mut dx = [T::ZERO; NX];
         for k in 0..=n {
             for j in k * nc..(k + 1) * nc {
+                if !self.row_on.is_empty() && self.row_on[j] == T::ZERO {
+                    out[j] = T::ZERO;
+                    continue;
+                }
                 let mut acc = T::ZERO;
                 for i in 0..NX {
                     acc += self.row_x[j][i] * dx[i];
@@ -226,6 +233,9 @@ impl<T: Real, const NX: usize, const NU: usize> KktSystem<T> for RiccatiKkt<'_, 
         }
         let mut lam = [T::ZERO; NX];
         for j in n * nc..(n + 1) * nc {
+            if !self.row_on.is_empty() && self.row_on[j] == T::ZERO {
+                continue;
+            }
             for i in 0..NX {
                 lam[i] += v[j] * self.row_x[j][i];
             }
@@ -248,7 +258,7 @@ impl<T: Real, const NX: usize, const NU: usize> KktSystem<T> for RiccatiKkt<'_, 
             }
             for j in k * nc..(k + 1) * nc {
                 let vj = v[j];
-                if vj == T::ZERO {
+                if vj == T::ZERO || (!self.row_on.is_empty() && self.row_on[j] == T::ZERO) {
                     continue;
                 }
                 for i in 0..NX {

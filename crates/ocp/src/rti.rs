@@ -62,6 +62,11 @@ pub enum QpMethod {
     Riccati,
 }
 
+/// Path-constraint rows whose linearised value at the unconstrained QP step is below minus this
+/// are left out of the interior-point solve (and checked at its solution: a violated one joins
+/// the QP, which is solved again). In the rows' own units (metres for distances).
+pub const ROW_SCREEN: f64 = 0.1;
+
 /// The horizon from which [`QpMethod::Auto`] uses the Riccati recursion.
 pub const AUTO_RICCATI_FROM_N: usize = 8;
 
@@ -174,6 +179,9 @@ pub struct SolveInfo<T> {
     /// The largest soft slack of the path constraints in the (last) QP: by how much the
     /// linearised constraints are violated (0 without constraints or when all are met).
     pub slack_max: T,
+    /// Whether the path constraints shaped the (last) QP's solution: the unconstrained step
+    /// violated one of them.
+    pub constraints_active: bool,
 }
 
 /// The number of `T`s the solver's buffer needs for horizon `n` with [`QpMethod::Auto`].
@@ -212,7 +220,7 @@ const fn rows_len(nx: usize, nu: usize, n: usize, method: QpMethod, nc: usize) -
     }
     let m = (n + 1) * nc;
     let nv = n * nu;
-    let base = m * (nx + nu + 5) + soft_rows_len(m);
+    let base = m * (nx + nu + 7) + soft_rows_len(m);
     match method {
         QpMethod::Riccati => base,
         _ => base + m * nv + packed_len(nv) + nx * nv,
@@ -263,6 +271,10 @@ struct RowViews<'a, T, const NX: usize, const NU: usize> {
     l1: &'a mut [T],
     l2: &'a mut [T],
     on: &'a mut [T],
+    /// The rows of the QP being solved (`on` less the screened ones).
+    qp_on: &'a mut [T],
+    /// Scratch: row values.
+    val: &'a mut [T],
     soft: &'a mut [T],
     /// Dense path only: `G` (row-major, `m x N NU`), `H + G' W G`, `d dx_k / d du` (`NX x N NU`).
     g_dense: &'a mut [T],
@@ -286,6 +298,8 @@ fn row_views<T, const NX: usize, const NU: usize>(
     let l1 = take(&mut r, m);
     let l2 = take(&mut r, m);
     let on = take(&mut r, m);
+    let qp_on = take(&mut r, m);
+    let val = take(&mut r, m);
     let soft = take(&mut r, soft_rows_len(m));
     let dense = nc > 0 && method != QpMethod::Riccati;
     let g_dense = take(&mut r, if dense { m * nv } else { 0 });
@@ -299,6 +313,8 @@ fn row_views<T, const NX: usize, const NU: usize>(
         l1,
         l2,
         on,
+        qp_on,
+        val,
         soft,
         g_dense,
         hw,
@@ -378,6 +394,8 @@ where
     nc: usize,
     /// `|du|_inf` of the last QP step of a full SQP solve (its stopping test with constraints).
     last_step: T,
+    /// The last QP's unconstrained step violated a path constraint.
+    rows_active: bool,
     model: M,
     integrator: I,
     param: M::Param,
@@ -487,6 +505,7 @@ where
             constraints,
             nc,
             last_step: T::INFINITY,
+            rows_active: false,
             model,
             integrator,
             param,
@@ -703,6 +722,7 @@ where
                     qp_kkt,
                     kkt: T::of(f64::NAN),
                     slack_max,
+                    constraints_active: self.rows_active,
                 })
             }
             Err(e) => {
@@ -750,6 +770,7 @@ where
                     qp_kkt,
                     kkt,
                     slack_max,
+                    constraints_active: self.rows_active,
                 });
             }
             match self.qp_step(x0, true) {
@@ -1059,85 +1080,133 @@ where
         let v = views::<T, NX, NU>(n, self.method, nc, self.buf.as_mut());
         let mut w = IpmVectors::from_slice(nv, v.ipm)?;
         let rv = row_views::<T, NX, NU>(n, nc, self.method, v.rows);
-        let mut rows = if nc > 0 {
-            Some(SoftRows::from_slice(m, rv.c, rv.l1, rv.l2, rv.on, rv.soft)?)
-        } else {
-            None
-        };
         let mut g_max = T::ZERO;
         for gi in v.g.iter() {
             g_max = g_max.max(gi.abs());
         }
-        let mut sys = match self.method {
-            m if m == QpMethod::Riccati || !cfg!(feature = "condensed") => {
-                let mut k = riccati_kkt(
-                    v.qp,
-                    v.a,
-                    v.b,
-                    &self.q_dt,
-                    &self.s_dt,
-                    &self.r_dt,
-                    &self.ocp.cost.q_n,
-                    v.g,
-                );
-                k.row_x = rv.rx;
-                k.row_u = rv.ru;
-                k.nc = nc;
-                AnyKkt::Riccati(k)
-            }
-            _ => {
-                let (h, l) = v.qp.split_at_mut(packed_len(nv));
-                let mut k = DenseKkt::new(nv, h, v.g, l);
-                k.g_rows = rv.g_dense;
-                k.m = m;
-                k.hw = rv.hw;
-                AnyKkt::Dense(k)
-            }
-        };
+        let riccati = self.method == QpMethod::Riccati || !cfg!(feature = "condensed");
+        let (q, s, r, q_n) = (&self.q_dt, &self.s_dt, &self.r_dt, &self.ocp.cost.q_n);
+        // The QP system with the rows whose mask is `on` (a cheap bundle of borrows).
+        macro_rules! system {
+            ($on:expr) => {
+                if riccati {
+                    let mut k = riccati_kkt(&mut *v.qp, v.a, v.b, q, s, r, q_n, v.g);
+                    k.row_x = rv.rx;
+                    k.row_u = rv.ru;
+                    k.nc = nc;
+                    k.row_on = $on;
+                    AnyKkt::Riccati(k)
+                } else {
+                    let (h, l) = v.qp.split_at_mut(packed_len(nv));
+                    let mut k = DenseKkt::new(nv, h, v.g, l);
+                    k.g_rows = rv.g_dense;
+                    k.m = m;
+                    k.hw = &mut *rv.hw;
+                    k.row_on = $on;
+                    AnyKkt::Dense(k)
+                }
+            };
+        }
         // Unconstrained minimiser -H^{-1} g with the factor from the preparation phase.
         for i in 0..nv {
             w.z[i] = -v.g[i];
         }
-        sys.solve(w.z);
+        system!(&[]).solve(w.z);
         let mut inside = (0..nv).all(|i| w.z[i] >= v.lb[i] && w.z[i] <= v.ub[i]);
-        if inside && let Some(r) = rows.as_mut() {
-            sys.rows_mul(w.z, r.gz);
-            inside = (0..m).all(|j| r.on[j] == T::ZERO || r.c[j] + r.gz[j] <= T::ZERO);
+        // Rows at the unconstrained step: any violated one makes the QP constrained; rows far
+        // inside (below -ROW_SCREEN) are left out of it and checked after the solve.
+        let mut rows_violated = false;
+        if nc > 0 {
+            system!(&*rv.on).rows_mul(w.z, rv.val);
+            for j in 0..m {
+                let on = rv.on[j] != T::ZERO;
+                let val = rv.c[j] + rv.val[j];
+                rows_violated |= on && val > T::ZERO;
+                rv.qp_on[j] = if on && val >= -T::of(ROW_SCREEN) {
+                    T::ONE
+                } else {
+                    T::ZERO
+                };
+            }
+            inside &= !rows_violated;
         }
         let (status, iterations, kkt, slack_max) = if inside {
             // All multipliers zero: the KKT residual is that of H z + g.
             let mut r = T::ZERO;
             if self.settings.check_unconstrained_kkt {
-                sys.grad(w.z, w.rd);
+                system!(&[]).grad(w.z, w.rd);
                 for i in 0..nv {
                     r = r.max(w.rd[i].abs());
                 }
             }
-            if let Some(rw) = rows.as_mut() {
+            if nc > 0 {
+                let rw = SoftRows::from_slice(m, rv.c, rv.l1, rv.l2, rv.on, &mut *rv.soft)?;
                 rw.sig.iter_mut().for_each(|x| *x = T::ZERO);
                 rw.mu.iter_mut().for_each(|x| *x = T::ZERO);
             }
             (Status::Converged, 0, r, T::ZERO)
         } else {
-            let info = solve_ipm(
-                &mut sys,
-                v.lb,
-                v.ub,
-                rows.as_mut(),
-                T::ONE + g_max,
-                &mut w,
-                &self.settings.qp,
-                true,
-            )?;
-            let st = if info.status != QpStatus::Solved {
-                Status::QpNotConverged
-            } else if info.slack_max > T::of(100.0) * self.settings.qp.tol {
-                Status::Softened
-            } else {
-                Status::Converged
-            };
-            (st, info.iterations, info.kkt, info.slack_max)
+            let mut iterations = 0;
+            let mut attempt = 0;
+            loop {
+                attempt += 1;
+                let mut sys = system!(&*rv.qp_on);
+                let mut rows = if nc > 0 {
+                    Some(SoftRows::from_slice(
+                        m,
+                        rv.c,
+                        rv.l1,
+                        rv.l2,
+                        &*rv.qp_on,
+                        &mut *rv.soft,
+                    )?)
+                } else {
+                    None
+                };
+                let info = solve_ipm(
+                    &mut sys,
+                    v.lb,
+                    v.ub,
+                    rows.as_mut(),
+                    T::ONE + g_max,
+                    &mut w,
+                    &self.settings.qp,
+                    true,
+                )?;
+                iterations += info.iterations;
+                drop(rows);
+                drop(sys);
+                // A row left out but violated by the solution joins the QP, which is solved
+                // again (at most twice more; then every row is in).
+                let mut again = false;
+                if nc > 0 && attempt < 3 {
+                    system!(&*rv.on).rows_mul(w.z, rv.val);
+                    for j in 0..m {
+                        if rv.on[j] != T::ZERO
+                            && rv.qp_on[j] == T::ZERO
+                            && rv.c[j] + rv.val[j] > T::ZERO
+                        {
+                            rv.qp_on[j] = T::ONE;
+                            again = true;
+                        }
+                    }
+                    if again && attempt == 2 {
+                        rv.qp_on.copy_from_slice(rv.on);
+                    }
+                }
+                if !again {
+                    let st = if info.status != QpStatus::Solved {
+                        Status::QpNotConverged
+                    } else if info.slack_max > T::of(100.0) * self.settings.qp.tol {
+                        Status::Softened
+                    } else {
+                        Status::Converged
+                    };
+                    break (st, iterations, info.kkt, info.slack_max);
+                }
+            }
         };
+        self.rows_active = rows_violated;
         // Expand and update.
         let mut ok = true;
         let du = &w.z[..nv];
@@ -1279,6 +1348,7 @@ fn riccati_kkt<'a, T: Real, const NX: usize, const NU: usize>(
         row_x: &[],
         row_u: &[],
         nc: 0,
+        row_on: &[],
     }
 }
 

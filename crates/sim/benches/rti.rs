@@ -117,6 +117,7 @@ fn bench(c: &mut Criterion) {
             row_x: &[],
             row_u: &[],
             nc: 0,
+            row_on: &[],
         };
         c.bench_function(&format!("riccati_factor_n{n}"), |bn| {
             bn.iter(|| kkt.factor(black_box(&[])))

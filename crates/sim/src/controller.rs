@@ -32,7 +32,7 @@ pub struct StepStats {
     /// How far the measured state violates the controller's path constraints: the largest row
     /// value `h(x)` when positive, else 0 (0 without constraints).
     pub constraint_violation: f64,
-    /// Whether any path-constraint row is in force (active obstacle, limit).
+    /// Whether the path constraints shaped the step (the unconstrained QP step violated one).
     pub constrained: bool,
 }
 

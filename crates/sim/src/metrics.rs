@@ -86,7 +86,7 @@ pub struct Metrics {
     pub slack_max: f64,
     /// Steps whose QP had to soften the constraints (status `softened`).
     pub softened_steps: usize,
-    /// Steps with at least one path-constraint row in force.
+    /// Steps whose QP the path constraints shaped (its unconstrained step violated one).
     pub constrained_steps: usize,
 }
 

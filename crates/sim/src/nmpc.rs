@@ -494,6 +494,7 @@ impl Controller for NmpcController {
                 stats.qp_iters = info.qp_iterations;
                 stats.status = info.status.as_str();
                 stats.slack_max = info.slack_max;
+                stats.constrained = info.constraints_active;
             }
             Err(e) => {
                 stats.status = e.as_str();
@@ -503,7 +504,6 @@ impl Controller for NmpcController {
         if self.config.constraints.is_some() {
             let h = self.solver.constraints().violation(&x0, 0.0);
             stats.constraint_violation = h.max(0.0);
-            stats.constrained = self.solver.constraint_max() > -1e9;
         }
         (
             Command {

@@ -105,8 +105,8 @@ pub fn describe(name: &str) -> Option<&'static str> {
              (2, 0.05), 10 s"
         }
         "crossing" => {
-            "(0, 0, 1) -> (4, 0, 1) m, cruise 0.6 m/s; a ball of radius 0.2 m crosses at 0.5 m/s, \
-             on the path at (2, 0, 1) m at t = 4 s, 11 s"
+            "(0, 0, 1) -> (4, 0, 1) m, cruise 0.6 m/s; a ball of radius 0.2 m comes the other \
+             way at 0.5 m/s and crosses the path at 0.12 m/s, on it at (2, 0, 1) m at t = 4 s, 11 s"
         }
         "corridor" => {
             "along a corridor between walls at y = +-0.5 m, x 0.5 -> 4.5 m at 0.5 m/s, weaving \
@@ -268,14 +268,17 @@ impl Trajectory for Weave {
 /// (a take-off first) shifts it with [`World::delayed`].
 ///
 /// - `pillar`: a vertical cylinder of radius 0.15 m through (2.0, 0.05).
-/// - `crossing`: a ball of radius 0.2 m, centre (2.0, -2.0, 1.0) m at t = 0, moving at
-///   (0, 0.5, 0) m/s: on the path at (2, 0, 1) at t = 4 s.
+/// - `crossing`: a ball of radius 0.2 m, centre (4.0, -0.48, 1.0) m at t = 0, moving at
+///   (-0.5, 0.12, 0) m/s: it comes towards the vehicle and crosses the path at a shallow
+///   angle, on it at (2, 0, 1) at t = 4 s. (A ball crossing at right angles is seen by none of
+///   the deck's rangers before it is beside the vehicle: the deck looks along the body axes
+///   only.)
 /// - `corridor`: walls y = 0.5 m (normal -y) and y = -0.5 m (normal +y).
 pub fn world_of(name: &str) -> Option<World> {
     Some(match name {
         "pillar" => World::new().with_obstacle(Obstacle::cylinder(2.0, 0.05, 0.15)),
         "crossing" => World::new()
-            .with_obstacle(Obstacle::sphere([2.0, -2.0, 1.0], 0.2).moving([0.0, 0.5, 0.0])),
+            .with_obstacle(Obstacle::sphere([4.0, -0.48, 1.0], 0.2).moving([-0.5, 0.12, 0.0])),
         "corridor" => {
             let left = Wall::new([0.0, 0.5, 0.0], [0.0, -1.0, 0.0])?;
             let right = Wall::new([0.0, -0.5, 0.0], [0.0, 1.0, 0.0])?;

@@ -836,11 +836,11 @@ fn the_deck_sees_each_scenario_s_obstacle_before_the_reference_hits_it() {
                 );
             }
             "crossing" => {
-                // The ball enters the front ray from the side (which no ray sees) 0.3 m ahead of
-                // the drone: seen on the ray, the estimate within 10 cm of the true clearance.
-                // |(0.6 t - 2.45, 0.5 (t - 4))| = 0.25: 0.61 t^2 - 4.94 t + 9.94 = 0.
-                let t = (4.94 - 0.15f64.sqrt()) / 1.22;
-                assert!(t_hit >= t && t_hit <= t + 0.005 + 1e-9, "{t_hit} vs {t}");
+                // Contact when |(4 - 0.5 t - 0.6 (t - 0.75), -0.48 + 0.12 t)| = 0.25 (the
+                // ball's edge reached the front ray 1.9 m ahead at 2.33 s): estimated by then,
+                // within 10 cm of the true clearance.
+                let t = 3.819;
+                assert!(t_hit >= t - 0.002 && t_hit <= t + 0.006, "{t_hit} vs {t}");
                 assert_eq!(e.obstacles.len(), 1, "{e:?}");
                 let truth = world.obstacles[0].distance(&pos, t_hit);
                 assert_close(e.clearance(&pos, t_hit), truth, 0.1, "crossing: clearance");

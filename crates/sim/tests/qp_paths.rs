@@ -94,6 +94,7 @@ fn riccati_operations_equal_the_dense_condensed_ones() {
         row_x: &[],
         row_u: &[],
         nc: 0,
+        row_on: &[],
     };
     let z: Vec<f64> = (0..nv).map(|_| lcg(&mut seed)).collect();
     // grad: H z + g.

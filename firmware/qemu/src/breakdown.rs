@@ -196,6 +196,7 @@ fn riccati_pieces(
         row_x: &[],
         row_u: &[],
         nc: 0,
+        row_on: &[],
     };
     let c0 = count();
     let ok = sys.factor(&[]);

@@ -1,0 +1,71 @@
+//! The obstacle scenarios flown closed loop on the realistic plant: the NMPC with soft keep-out
+//! constraints deviates from a reference that runs through the obstacle, never touches it, and
+//! rejoins; without the constraints the same flight collides.
+
+use nanompc_sim::campaign::{ControllerKind, ControllerSet, run_one_with, scenario};
+use nanompc_sim::obstacle_plant::ObstacleSource;
+use nanompc_sim::plant13::PlantConfig;
+
+fn fly(
+    name: &str,
+    source: ObstacleSource,
+    constrained: bool,
+) -> nanompc_sim::campaign::RunOutcome {
+    let pc = PlantConfig::default();
+    let mut set = ControllerSet::realistic(pc.nominal_vehicle().unwrap());
+    set.obstacles = source;
+    if !constrained {
+        // Keep-out rows only at a distance no obstacle ever comes within: none in force.
+        set.obstacle_constraints.reach_m = 1e-9;
+        set.obstacle_constraints.tilt_max_deg = None;
+        set.obstacle_constraints.v_max_m_s = None;
+        set.obstacle_constraints.z_min_m = None;
+    }
+    let sc = scenario(name).unwrap();
+    run_one_with(ControllerKind::Nmpc, &set, &sc, &pc, 1).unwrap()
+}
+
+#[test]
+fn obstacle_scenarios_are_flown_without_contact() {
+    // (scenario, smallest clearance of the body the flight must keep, m). The keep-out margin
+    // is 0.15 m from the centre, 0.10 m from the 0.05 m body: the softened rows and the
+    // tracker's estimates may eat some of it, never all.
+    for (name, min_clear) in [("pillar", 0.05), ("crossing", 0.05), ("corridor", 0.05)] {
+        let o = fly(name, ObstacleSource::ranger(), true);
+        let m = &o.summary.metrics;
+        let d = o.min_obstacle_dist_m.expect(name);
+        assert!(o.crash.is_none(), "{name}: {:?}", o.crash);
+        assert!(d > min_clear, "{name}: min clearance {d} m");
+        assert_eq!(m.failures, 0, "{name}");
+        assert_eq!(m.qp_not_converged, 0, "{name}");
+        // The flight completes (every control step of the run) and the constraints did work.
+        assert_eq!(m.steps as f64, (o.result.rows.last().unwrap().t / 0.01).round() + 1.0);
+        assert!(m.constrained_steps > 10, "{name}: {}", m.constrained_steps);
+        // It deviates from the reference (which runs through the obstacle or out of the
+        // corridor) and rejoins it: at rest at the goal within 5 cm.
+        assert!(m.max_pos_err_m > 0.1, "{name}: {}", m.max_pos_err_m);
+        assert!(m.final_pos_err_m < 0.05, "{name}: {}", m.final_pos_err_m);
+    }
+}
+
+#[test]
+fn without_keep_out_rows_the_reference_collides() {
+    for name in ["pillar", "crossing"] {
+        let o = fly(name, ObstacleSource::Truth, false);
+        let d = o.min_obstacle_dist_m.expect(name);
+        assert!(d < 0.0, "{name}: {d}");
+        assert_eq!(
+            o.crash.map(|c| c.reason.as_str()),
+            Some("collision"),
+            "{name}"
+        );
+    }
+}
+
+#[test]
+fn true_obstacles_give_at_least_the_margin() {
+    // With the true obstacles the only loss of clearance is the soft constraints' give.
+    let o = fly("pillar", ObstacleSource::Truth, true);
+    let d = o.min_obstacle_dist_m.unwrap();
+    assert!(d > 0.08 && d < 0.2, "{d}");
+}
