@@ -6,11 +6,7 @@ use nanompc_sim::campaign::{ControllerKind, ControllerSet, run_one_with, scenari
 use nanompc_sim::obstacle_plant::ObstacleSource;
 use nanompc_sim::plant13::PlantConfig;
 
-fn fly(
-    name: &str,
-    source: ObstacleSource,
-    constrained: bool,
-) -> nanompc_sim::campaign::RunOutcome {
+fn fly(name: &str, source: ObstacleSource, constrained: bool) -> nanompc_sim::campaign::RunOutcome {
     let pc = PlantConfig::default();
     let mut set = ControllerSet::realistic(pc.nominal_vehicle().unwrap());
     set.obstacles = source;
@@ -39,7 +35,10 @@ fn obstacle_scenarios_are_flown_without_contact() {
         assert_eq!(m.failures, 0, "{name}");
         assert_eq!(m.qp_not_converged, 0, "{name}");
         // The flight completes (every control step of the run) and the constraints did work.
-        assert_eq!(m.steps as f64, (o.result.rows.last().unwrap().t / 0.01).round() + 1.0);
+        assert_eq!(
+            m.steps as f64,
+            (o.result.rows.last().unwrap().t / 0.01).round() + 1.0
+        );
         assert!(m.constrained_steps > 10, "{name}: {}", m.constrained_steps);
         // It deviates from the reference (which runs through the obstacle or out of the
         // corridor) and rejoins it: at rest at the goal within 5 cm.
