@@ -54,6 +54,7 @@
 #![no_std]
 #![warn(missing_docs)]
 
+pub mod active_set;
 pub mod condensing;
 pub mod constraints;
 pub mod dual;

@@ -15,6 +15,7 @@
 //! which is then exact; the interior-point method otherwise), expands the state steps and
 //! updates the iterate.
 
+use crate::active_set::{ActiveSetError, Rows, active_set_len, solve_soft_active_set};
 use crate::condensing::condense_hessian;
 use crate::constraints::{NoConstraints, PathConstraints, linearize_row};
 use crate::integrator::Integrator;
@@ -220,7 +221,7 @@ const fn rows_len(nx: usize, nu: usize, n: usize, method: QpMethod, nc: usize) -
     }
     let m = (n + 1) * nc;
     let nv = n * nu;
-    let base = m * (nx + nu + 7) + soft_rows_len(m);
+    let base = m * (nx + nu + 7) + soft_rows_len(m) + active_set_len(nv, m);
     match method {
         QpMethod::Riccati => base,
         _ => base + m * nv + packed_len(nv) + nx * nv,
@@ -276,6 +277,8 @@ struct RowViews<'a, T, const NX: usize, const NU: usize> {
     /// Scratch: row values.
     val: &'a mut [T],
     soft: &'a mut [T],
+    /// Scratch of the dual active-set method.
+    aset: &'a mut [T],
     /// Dense path only: `G` (row-major, `m x N NU`), `H + G' W G`, `d dx_k / d du` (`NX x N NU`).
     g_dense: &'a mut [T],
     hw: &'a mut [T],
@@ -301,6 +304,7 @@ fn row_views<T, const NX: usize, const NU: usize>(
     let qp_on = take(&mut r, m);
     let val = take(&mut r, m);
     let soft = take(&mut r, soft_rows_len(m));
+    let aset = take(&mut r, if nc > 0 { active_set_len(nv, m) } else { 0 });
     let dense = nc > 0 && method != QpMethod::Riccati;
     let g_dense = take(&mut r, if dense { m * nv } else { 0 });
     let hw = take(&mut r, if dense { packed_len(nv) } else { 0 });
@@ -316,6 +320,7 @@ fn row_views<T, const NX: usize, const NU: usize>(
         qp_on,
         val,
         soft,
+        aset,
         g_dense,
         hw,
         gamma,
@@ -396,6 +401,10 @@ where
     last_step: T,
     /// The last QP's unconstrained step violated a path constraint.
     rows_active: bool,
+    /// QPs the dual active-set method gave up on (solved by the interior point instead), and
+    /// the last reason.
+    fallbacks: usize,
+    last_fallback: Option<ActiveSetError>,
     model: M,
     integrator: I,
     param: M::Param,
@@ -506,6 +515,8 @@ where
             nc,
             last_step: T::INFINITY,
             rows_active: false,
+            fallbacks: 0,
+            last_fallback: None,
             model,
             integrator,
             param,
@@ -584,6 +595,12 @@ where
     /// Path-constraint rows per stage.
     pub fn constraint_rows(&self) -> usize {
         self.nc
+    }
+
+    /// How many constrained QPs the dual active-set method gave up on (they were solved by the
+    /// interior point), and why the last one was.
+    pub fn active_set_fallbacks(&self) -> (usize, Option<ActiveSetError>) {
+        (self.fallbacks, self.last_fallback)
     }
 
     /// The largest value of the path constraints `h_i(x_k, u_k)` (stages `0..=N`, active rows)
@@ -1148,34 +1165,103 @@ where
         } else {
             let mut iterations = 0;
             let mut attempt = 0;
+            // The factor of H from the preparation phase is intact until the interior point
+            // runs (it factorises H + D + G' W G over it).
+            let mut factor_of_h = true;
             loop {
                 attempt += 1;
-                let mut sys = system!(&*rv.qp_on);
-                let mut rows = if nc > 0 {
-                    Some(SoftRows::from_slice(
-                        m,
-                        rv.c,
-                        rv.l1,
-                        rv.l2,
-                        &*rv.qp_on,
-                        &mut *rv.soft,
-                    )?)
-                } else {
-                    None
+                if nc > 0 && factor_of_h {
+                    // Dual active set on the factor of H, from the unconstrained minimiser.
+                    for i in 0..nv {
+                        w.z[i] = -v.g[i];
+                    }
+                    let r = {
+                        let mut sys = system!(&*rv.qp_on);
+                        sys.solve(w.z);
+                        let rows = Rows {
+                            c: rv.c,
+                            l1: rv.l1,
+                            l2: rv.l2,
+                            on: rv.qp_on,
+                        };
+                        let sig = &mut rv.soft[2 * m..3 * m];
+                        solve_soft_active_set(
+                            &mut sys,
+                            v.lb,
+                            v.ub,
+                            rows,
+                            w.z,
+                            sig,
+                            rv.aset,
+                            self.settings.qp.tol,
+                        )
+                    };
+                    if let Err(e) = r {
+                        self.fallbacks += 1;
+                        self.last_fallback = Some(e);
+                    }
+                    if let Ok(info) = r {
+                        iterations += info.steps;
+                        let again = nc > 0 && attempt < 3 && {
+                            system!(&*rv.on).rows_mul(w.z, rv.val);
+                            let mut again = false;
+                            for j in 0..m {
+                                if rv.on[j] != T::ZERO
+                                    && rv.qp_on[j] == T::ZERO
+                                    && rv.c[j] + rv.val[j] > T::ZERO
+                                {
+                                    rv.qp_on[j] = T::ONE;
+                                    again = true;
+                                }
+                            }
+                            again
+                        };
+                        if again {
+                            if attempt == 2 {
+                                rv.qp_on.copy_from_slice(rv.on);
+                            }
+                            continue;
+                        }
+                        let st = if info.slack_max > T::of(100.0) * self.settings.qp.tol {
+                            Status::Softened
+                        } else {
+                            Status::Converged
+                        };
+                        break (st, iterations, T::ZERO, info.slack_max);
+                    }
+                    // Fall back to the interior point (from the unconstrained minimiser).
+                    for i in 0..nv {
+                        w.z[i] = -v.g[i];
+                    }
+                    system!(&[]).solve(w.z);
+                }
+                factor_of_h = false;
+                let info = {
+                    let mut sys = system!(&*rv.qp_on);
+                    let mut rows = if nc > 0 {
+                        Some(SoftRows::from_slice(
+                            m,
+                            rv.c,
+                            rv.l1,
+                            rv.l2,
+                            &*rv.qp_on,
+                            &mut *rv.soft,
+                        )?)
+                    } else {
+                        None
+                    };
+                    solve_ipm(
+                        &mut sys,
+                        v.lb,
+                        v.ub,
+                        rows.as_mut(),
+                        T::ONE + g_max,
+                        &mut w,
+                        &self.settings.qp,
+                        true,
+                    )?
                 };
-                let info = solve_ipm(
-                    &mut sys,
-                    v.lb,
-                    v.ub,
-                    rows.as_mut(),
-                    T::ONE + g_max,
-                    &mut w,
-                    &self.settings.qp,
-                    true,
-                )?;
                 iterations += info.iterations;
-                drop(rows);
-                drop(sys);
                 // A row left out but violated by the solution joins the QP, which is solved
                 // again (at most twice more; then every row is in).
                 let mut again = false;

@@ -2,8 +2,11 @@
 //! analytic solutions and an independent optimality test, the two QP paths against each other,
 //! and infeasible constraint sets.
 
+use nanompc_ocp::active_set::{Rows, active_set_len, solve_soft_active_set};
 use nanompc_ocp::constraints::{PathConstraints, linearize_row};
+use nanompc_ocp::linalg::cholesky_packed;
 use nanompc_ocp::linalg::packed_len;
+use nanompc_ocp::qp::KktSystem;
 use nanompc_ocp::qp::{
     DenseKkt, IpmSettings, IpmVectors, QpStatus, SoftRows, ipm_vectors_len, soft_rows_len,
     solve_ipm,
@@ -437,4 +440,117 @@ fn bad_penalties_and_non_finite_rows_are_errors() {
     s.constraints_mut().p_max = 0.5;
     s.prepare().unwrap();
     assert!(s.feedback(&[0.0, 0.0]).is_ok());
+}
+
+#[test]
+fn dual_active_set_equals_the_interior_point() {
+    // The same random soft QPs (quadratic slack weights positive): the active-set solution
+    // (exact) and the interior point's (to 1e-8) agree, and every constraint holds.
+    let mut rng = Rng(11);
+    let mut solved = 0;
+    let mut ipm_failed = 0;
+    for trial in 0..300 {
+        let n = 2 + trial % 6;
+        let m = 1 + trial % 5;
+        let mm: Vec<f64> = (0..n * n).map(|_| rng.range(-1.0, 1.0)).collect();
+        let mut hp = vec![0.0; packed_len(n)];
+        let mut p = 0;
+        for i in 0..n {
+            for j in 0..=i {
+                hp[p] = (0..n).map(|k| mm[i * n + k] * mm[j * n + k]).sum::<f64>()
+                    + if i == j { 0.5 } else { 0.0 };
+                p += 1;
+            }
+        }
+        let g: Vec<f64> = (0..n).map(|_| rng.range(-3.0, 3.0)).collect();
+        let lb: Vec<f64> = (0..n).map(|_| rng.range(-2.0, -0.2)).collect();
+        let ub: Vec<f64> = (0..n).map(|_| rng.range(0.2, 2.0)).collect();
+        let gm: Vec<f64> = (0..m * n).map(|_| rng.range(-1.0, 1.0)).collect();
+        let c: Vec<f64> = (0..m).map(|_| rng.range(-1.0, 0.8)).collect();
+        let l1: Vec<f64> = (0..m).map(|_| rng.range(0.0, 5.0)).collect();
+        let l2: Vec<f64> = (0..m).map(|_| rng.range(0.05, 3.0)).collect();
+        let (zi, si, info) = solve_dense(n, &hp, &g, &lb, &ub, &gm, &c, &l1, &l2);
+        let ipm_ok = info.status == QpStatus::Solved;
+        ipm_failed += !ipm_ok as usize;
+        // Active set on the factor of H.
+        let mut l = vec![0.0; packed_len(n)];
+        assert!(cholesky_packed(n, &hp, &[], &mut l));
+        let mut hw = vec![0.0; packed_len(n)];
+        let mut sys = DenseKkt::new(n, &hp, &g, &mut l);
+        sys.g_rows = &gm;
+        sys.m = m;
+        sys.hw = &mut hw;
+        let mut z: Vec<f64> = g.iter().map(|v| -v).collect();
+        sys.solve(&mut z);
+        let on = vec![1.0; m];
+        let mut sig = vec![0.0; m];
+        let mut buf = vec![0.0; active_set_len(n, m)];
+        let rows = Rows {
+            c: &c,
+            l1: &l1,
+            l2: &l2,
+            on: &on,
+        };
+        let r = solve_soft_active_set(&mut sys, &lb, &ub, rows, &mut z, &mut sig, &mut buf, 1e-10);
+        let a = r.unwrap_or_else(|e| panic!("trial {trial}: {e:?}"));
+        solved += 1;
+        for i in 0..n {
+            assert!(z[i] >= lb[i] - 1e-9 && z[i] <= ub[i] + 1e-9);
+        }
+        for j in 0..m {
+            let v = c[j] + (0..n).map(|i| gm[j * n + i] * z[i]).sum::<f64>();
+            assert!(v <= sig[j] + 1e-9, "trial {trial}: row {j}");
+            assert!(sig[j] >= 0.0);
+        }
+        // Optimal: no feasible perturbation lowers the objective (with the slacks at their
+        // optimal values for the perturbed z).
+        let mut h = vec![0.0; n * n];
+        let mut p = 0;
+        for i in 0..n {
+            for j in 0..=i {
+                h[i * n + j] = hp[p];
+                h[j * n + i] = hp[p];
+                p += 1;
+            }
+        }
+        let f = |z: &[f64]| -> f64 {
+            let mut f = 0.0;
+            for i in 0..n {
+                f += g[i] * z[i] + 0.5 * z[i] * (0..n).map(|j| h[i * n + j] * z[j]).sum::<f64>();
+            }
+            for j in 0..m {
+                let v = (c[j] + (0..n).map(|i| gm[j * n + i] * z[i]).sum::<f64>()).max(0.0);
+                f += l1[j] * v + 0.5 * l2[j] * v * v;
+            }
+            f
+        };
+        let f0 = f(&z);
+        for _ in 0..40 {
+            let eps = [1e-4, 1e-2, 0.3][rng.unit() as usize % 3];
+            let zp: Vec<f64> = (0..n)
+                .map(|i| (z[i] + eps * rng.range(-1.0, 1.0)).clamp(lb[i], ub[i]))
+                .collect();
+            assert!(f(&zp) >= f0 - 1e-9, "trial {trial}: {} < {f0}", f(&zp));
+        }
+        if ipm_ok {
+            // The interior point stops at a KKT residual of 1e-8; with cond(H) up to ~1e4 here
+            // its solution is good to ~1e-4.
+            for i in 0..n {
+                assert!(
+                    (z[i] - zi[i]).abs() < 1e-4,
+                    "trial {trial}: z{i} {} vs {}",
+                    z[i],
+                    zi[i]
+                );
+            }
+            for j in 0..m {
+                assert!((sig[j] - si[j]).abs() < 1e-4, "trial {trial}: s{j}");
+            }
+            assert!((a.slack_max - info.slack_max).abs() < 1e-4);
+        }
+    }
+    assert_eq!(solved, 300);
+    // The interior point (the fallback) stalls on a few of these random QPs.
+    assert!(ipm_failed <= 3, "{ipm_failed}");
+    eprintln!("interior point not converged on {ipm_failed} of 300");
 }

@@ -26,7 +26,7 @@ use crate::baseline_geometric::{GeometricConfig, GeometricController};
 use crate::baseline_pid::{CascadedPid, PidConfig};
 use crate::controller::{Command, Controller, StepStats};
 use crate::disturbance::{Rng, streams};
-use crate::metrics::Metrics;
+use crate::metrics::{Metrics, TimeStats};
 use crate::nmpc::{ConstraintConfig, NmpcConfig, NmpcController, ReferenceMode};
 use crate::obstacle_plant::{ObstacleFeed, ObstaclePlant, ObstacleSource};
 use crate::plant::{Plant, State};
@@ -884,6 +884,89 @@ pub fn run_one_with(
         seed,
         summary,
         min_obstacle_dist_m: min_dist,
+    })
+}
+
+/// What the path constraints cost in solver time on one obstacle scenario (`nanompc bench
+/// --obstacles`): the NMPC flown with its keep-out rows (obstacles from `set.obstacles`), and
+/// the same NMPC without any rows on the same reference (the scenario's world removed; it flies
+/// through the obstacle), both on the realistic plant with the same random draw.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ConstraintCost {
+    /// Scenario name.
+    pub scenario: String,
+    /// Control steps of the constrained run.
+    pub steps: usize,
+    /// Whole-step times without rows, us.
+    pub unconstrained_us: TimeStats,
+    /// Whole-step times with rows, every step, us.
+    pub constrained_us: TimeStats,
+    /// Whole-step times with rows, only the steps the constraints shaped, us.
+    pub active_us: TimeStats,
+    /// Steps the constraints shaped.
+    pub active_steps: usize,
+    /// Median with rows over median without, every step.
+    pub ratio_median: f64,
+    /// Median of the shaped steps over the median without rows.
+    pub ratio_active_median: f64,
+    /// Mean interior-point iterations of the shaped steps.
+    pub active_qp_iters_mean: f64,
+    /// Smallest body clearance of the constrained run, m.
+    pub min_obstacle_dist_m: f64,
+}
+
+/// Measures [`ConstraintCost`] for the obstacle scenario `name` (from the ground, as `sim`).
+pub fn constraint_cost(
+    name: &str,
+    set: &ControllerSet,
+    plant_cfg: &PlantConfig,
+    seed: u64,
+) -> Result<ConstraintCost, CampaignError> {
+    let sc = scenario(name)?;
+    if sc.world.is_none() {
+        return Err(CampaignError::Invalid(format!(
+            "scenario '{name}' has no obstacles (obstacle scenarios: {})",
+            crate::scenario::OBSTACLE_NAMES.join(", ")
+        )));
+    }
+    let with = run_one_with(ControllerKind::Nmpc, set, &sc, plant_cfg, seed)?;
+    let mut bare = scenario(name)?;
+    bare.world = None;
+    let mut plain = set.clone();
+    plain.nmpc.constraints = None;
+    let without = run_one_with(ControllerKind::Nmpc, &plain, &bare, plant_cfg, seed)?;
+    let times = |o: &RunOutcome, only_active: bool| -> Vec<f64> {
+        o.result
+            .rows
+            .iter()
+            .filter(|r| !only_active || r.stats.constrained)
+            .map(|r| r.stats.solve_us)
+            .collect()
+    };
+    let u = TimeStats::of(&times(&without, false));
+    let c = TimeStats::of(&times(&with, false));
+    let a = TimeStats::of(&times(&with, true));
+    let active: Vec<&crate::runner::Row> = with
+        .result
+        .rows
+        .iter()
+        .filter(|r| r.stats.constrained)
+        .collect();
+    Ok(ConstraintCost {
+        scenario: name.to_string(),
+        steps: with.result.rows.len(),
+        unconstrained_us: u,
+        constrained_us: c,
+        active_us: a,
+        active_steps: active.len(),
+        ratio_median: c.median / u.median,
+        ratio_active_median: a.median / u.median,
+        active_qp_iters_mean: if active.is_empty() {
+            0.0
+        } else {
+            active.iter().map(|r| r.stats.qp_iters as f64).sum::<f64>() / active.len() as f64
+        },
+        min_obstacle_dist_m: with.min_obstacle_dist_m.unwrap_or(f64::NAN),
     })
 }
 
