@@ -54,6 +54,11 @@ pub struct BenchArgs {
     /// Write DIR/log.csv (the first repetition) and DIR/summary.json.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
+    /// Instead: what the soft path constraints cost. Flies pillar, crossing and corridor on the
+    /// realistic plant with the keep-out rows (multi-ranger deck and tracker) and again without
+    /// any rows, and compares the times per step (--horizon and --qp are not used).
+    #[arg(long)]
+    pub obstacles: bool,
 }
 
 /// acados' median time per RTI step on the reference problem (BENCHMARK.md), microseconds.
@@ -101,8 +106,69 @@ struct BenchReport {
     acados_helix_rmse_m: Option<f64>,
 }
 
+/// `nanompc bench --obstacles`.
+fn cmd_bench_obstacles(a: &BenchArgs, ctx: &mut Ctx<'_>) -> Result<(), CliError> {
+    use nanompc_sim::campaign::{ControllerSet, constraint_cost};
+    let pc = nanompc_sim::plant13::PlantConfig::default();
+    let v = pc
+        .nominal_vehicle()
+        .map_err(|e| CliError::msg(format!("realistic plant: {e}")))?;
+    let set = ControllerSet::realistic(v);
+    let mut out = Vec::new();
+    for name in nanompc_sim::scenario::OBSTACLE_NAMES {
+        out.push(
+            constraint_cost(name, &set, &pc, crate::outputs::DEFAULT_SEED)
+                .map_err(|e| CliError::msg(format!("{name}: {e}")))?,
+        );
+    }
+    if a.json {
+        let text = serde_json::to_string(&out).map_err(|e| CliError::msg(e.to_string()))?;
+        return w(ctx.out, &(text + "\n"));
+    }
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "path-constraint cost: realistic plant, NMPC N = {} over {} s at 100 Hz, times per RTI step in us",
+        set.nmpc.horizon, set.nmpc.tf_s
+    );
+    let _ = writeln!(
+        s,
+        "  {:<9} {:>21} {:>21} {:>27} {:>7} {:>8}",
+        "scenario",
+        "no rows: median p99",
+        "rows: median p99",
+        "shaped steps: n median p99",
+        "ratio",
+        "ratio*"
+    );
+    for c in &out {
+        let _ = writeln!(
+            s,
+            "  {:<9} {:>10.1} {:>10.1} {:>10.1} {:>10.1} {:>6} {:>9.1} {:>10.1} {:>7.2} {:>8.2}",
+            c.scenario,
+            c.unconstrained_us.median,
+            c.unconstrained_us.p99,
+            c.constrained_us.median,
+            c.constrained_us.p99,
+            c.active_steps,
+            c.active_us.median,
+            c.active_us.p99,
+            c.ratio_median,
+            c.ratio_active_median
+        );
+    }
+    let _ = writeln!(
+        s,
+        "  ratio: median with rows / median without; ratio*: median of the steps the constraints shaped / median without"
+    );
+    w(ctx.out, &s)
+}
+
 /// Runs `nanompc bench`.
 pub fn cmd_bench(a: &BenchArgs, ctx: &mut Ctx<'_>) -> Result<(), CliError> {
+    if a.obstacles {
+        return cmd_bench_obstacles(a, ctx);
+    }
     let n = a.horizon as usize;
     let mut config = NmpcConfig::reference(n);
     config.qp_method = a.qp.method();

@@ -9,7 +9,8 @@
 use crate::error::CliError;
 use nanompc_ocp::{QpMethod, WarmStart};
 use nanompc_quad::Vehicle;
-use nanompc_sim::nmpc::{NmpcConfig, ReferenceMode, Sensitivities};
+use nanompc_sim::nmpc::{ConstraintConfig, NmpcConfig, ReferenceMode, Sensitivities};
+use nanompc_sim::obstacle_plant::ObstacleSource;
 use nanompc_sim::plant13::PlantConfig;
 use nanompc_sim::scenario::{self, Scenario};
 use nanompc_traj::{Circle, Figure8, Helix, RampIn, Step, Steps, TakeoffCruiseLand};
@@ -131,6 +132,38 @@ enum_arg!(
         Realistic => "realistic",
     }
 );
+
+enum_arg!(
+    /// Whether the NMPC has its soft path constraints (`[constraints] enabled`).
+    ConstraintsArg {
+        /// On exactly for the scenarios with obstacles (`pillar`, `crossing`, `corridor`).
+        Auto => "auto",
+        /// Always: the limits apply without obstacles too.
+        On => "on",
+        /// Never: no rows at all, not even obstacle keep-out (the unconstrained baseline).
+        Off => "off",
+    }
+);
+
+enum_arg!(
+    /// Where the NMPC's obstacle estimates come from (`[obstacles] source`).
+    ObstacleSourceArg {
+        /// The multi-ranger deck and the tracker (`ObstacleSource::ranger()`).
+        Ranger => "ranger",
+        /// The true obstacles and walls (`ObstacleSource::Truth`: the best case).
+        Truth => "truth",
+    }
+);
+
+impl ObstacleSourceArg {
+    /// The obstacle plant's source.
+    pub fn source(self) -> ObstacleSource {
+        match self {
+            ObstacleSourceArg::Ranger => ObstacleSource::ranger(),
+            ObstacleSourceArg::Truth => ObstacleSource::Truth,
+        }
+    }
+}
 
 impl QpArg {
     /// The engine's QP method.
@@ -279,6 +312,86 @@ table!(
         kind: PlantKind,
         /// Integration steps per control period.
         substeps: usize,
+    }
+);
+
+table!(
+    /// `[constraints]`: the NMPC's soft path constraints ([`ConstraintConfig`]). A limit that
+    /// is off keeps its value (written out, unused).
+    ConstraintsSpec, ConstraintsFile {
+        /// Whether the rows exist (`auto`: for the scenarios with obstacles).
+        enabled: ConstraintsArg,
+        /// Whether the altitude floor applies.
+        floor: bool,
+        /// Altitude floor in m.
+        z_min_m: f64,
+        /// Whether the speed limit applies.
+        speed_limit: bool,
+        /// Speed limit in m/s.
+        v_max_m_s: f64,
+        /// Whether the tilt limit applies.
+        tilt_limit: bool,
+        /// Tilt limit in degrees.
+        tilt_max_deg: f64,
+        /// Distance kept from obstacle surfaces and walls in m.
+        margin_m: f64,
+        /// Obstacles farther than this (from their surface) are left out, m.
+        reach_m: f64,
+        /// Linear slack penalty.
+        l1: f64,
+        /// Quadratic slack penalty.
+        l2: f64,
+    }
+);
+
+impl ConstraintsSpec {
+    /// `enabled` as given, with the values of `c`.
+    pub fn of(enabled: ConstraintsArg, c: &ConstraintConfig) -> Self {
+        Self {
+            enabled,
+            floor: c.z_min_m.is_some(),
+            z_min_m: c.z_min_m.unwrap_or(0.0),
+            speed_limit: c.v_max_m_s.is_some(),
+            v_max_m_s: c.v_max_m_s.unwrap_or(2.0),
+            tilt_limit: c.tilt_max_deg.is_some(),
+            tilt_max_deg: c.tilt_max_deg.unwrap_or(45.0),
+            margin_m: c.margin_m,
+            reach_m: c.reach_m,
+            l1: c.l1,
+            l2: c.l2,
+        }
+    }
+
+    /// The values as the controller's configuration (whether or not they are enabled).
+    pub fn config(&self) -> ConstraintConfig {
+        ConstraintConfig {
+            z_min_m: self.floor.then_some(self.z_min_m),
+            v_max_m_s: self.speed_limit.then_some(self.v_max_m_s),
+            tilt_max_deg: self.tilt_limit.then_some(self.tilt_max_deg),
+            margin_m: self.margin_m,
+            reach_m: self.reach_m,
+            l1: self.l1,
+            l2: self.l2,
+        }
+    }
+
+    /// The controller's constraints in a scenario with (`has_world`) or without obstacles
+    /// (`None`: unconstrained).
+    pub fn for_scenario(&self, has_world: bool) -> Option<ConstraintConfig> {
+        let on = match self.enabled {
+            ConstraintsArg::Auto => has_world,
+            ConstraintsArg::On => true,
+            ConstraintsArg::Off => false,
+        };
+        on.then(|| self.config())
+    }
+}
+
+table!(
+    /// `[obstacles]`: the obstacle scenarios' perception.
+    ObstaclesSpec, ObstaclesFile {
+        /// Where the NMPC's obstacle estimates come from.
+        source: ObstacleSourceArg,
     }
 );
 
@@ -567,6 +680,8 @@ struct FileConfig {
     solver: Option<SolverFile>,
     scenario: Option<ScenarioFile>,
     plant: Option<PlantFile>,
+    constraints: Option<ConstraintsFile>,
+    obstacles: Option<ObstaclesFile>,
 }
 
 /// A parsed configuration file.
@@ -738,6 +853,10 @@ pub struct Overrides {
     pub substeps: Option<usize>,
     /// `--plant` (`ideal` is [`PlantKind::Rate`]).
     pub plant: Option<PlantKind>,
+    /// `--constraints`.
+    pub constraints: Option<ConstraintsArg>,
+    /// `--obstacles`.
+    pub obstacles: Option<ObstacleSourceArg>,
 }
 
 impl Overrides {
@@ -785,6 +904,12 @@ impl Overrides {
         );
         add(self.substeps.is_some(), "plant.substeps", "--substeps");
         add(self.plant.is_some(), "plant.kind", "--plant");
+        add(
+            self.constraints.is_some(),
+            "constraints.enabled",
+            "--constraints",
+        );
+        add(self.obstacles.is_some(), "obstacles.source", "--obstacles");
         add(self.scenario.is_some(), "scenario.name", "SCENARIO");
         k
     }
@@ -813,6 +938,10 @@ pub struct RunSpec {
     pub scenario: ScenarioSpec,
     /// `[plant]`.
     pub plant: PlantSpec,
+    /// `[constraints]`.
+    pub constraints: ConstraintsSpec,
+    /// `[obstacles]`.
+    pub obstacles: ObstaclesSpec,
 }
 
 fn vehicle_spec(v: &Vehicle) -> (VehicleSpec, BoundsSpec) {
@@ -873,6 +1002,10 @@ impl RunSpec {
             plant: PlantSpec {
                 kind: PlantKind::Rate,
                 substeps: 10,
+            },
+            constraints: ConstraintsSpec::of(ConstraintsArg::Auto, &ConstraintConfig::obstacles()),
+            obstacles: ObstaclesSpec {
+                source: ObstacleSourceArg::Ranger,
             },
         };
         match name {
@@ -1017,6 +1150,12 @@ impl RunSpec {
             if let Some(t) = &c.plant {
                 t.apply(&mut s.plant);
             }
+            if let Some(t) = &c.constraints {
+                t.apply(&mut s.constraints);
+            }
+            if let Some(t) = &c.obstacles {
+                t.apply(&mut s.obstacles);
+            }
             // Scenario.
             let sf = c.scenario.as_ref();
             let file_name = sf
@@ -1082,6 +1221,8 @@ impl RunSpec {
         set(&mut s.solver.qp_max_iter, cli.qp_max_iter);
         set(&mut s.plant.substeps, cli.substeps);
         set(&mut s.plant.kind, cli.plant);
+        set(&mut s.constraints.enabled, cli.constraints);
+        set(&mut s.obstacles.source, cli.obstacles);
         if let Some(sc) = &cli.scenario
             && (sc.name != s.scenario.name || sc.name == FILE_SCENARIO)
         {
@@ -1199,8 +1340,67 @@ impl RunSpec {
         );
         c.int("solver.qp_max_iter", self.solver.qp_max_iter, 1, 1000);
         c.int("plant.substeps", self.plant.substeps, 1, 1000);
+        self.validate_constraints(&mut c);
         self.validate_scenario(&mut c);
         c.finish()
+    }
+
+    /// [`ConstraintConfig::validate`]'s rules, key by key (limits that are off included).
+    fn validate_constraints(&self, c: &mut Checker) {
+        const INF: f64 = f64::INFINITY;
+        let k = &self.constraints;
+        c.real(
+            "constraints.z_min_m",
+            k.z_min_m,
+            Open(-INF),
+            Open(INF),
+            "m (finite)",
+        );
+        c.real(
+            "constraints.v_max_m_s",
+            k.v_max_m_s,
+            Open(0.0),
+            Open(INF),
+            "m/s",
+        );
+        c.real(
+            "constraints.tilt_max_deg",
+            k.tilt_max_deg,
+            Open(0.0),
+            Open(180.0),
+            "deg",
+        );
+        c.real(
+            "constraints.margin_m",
+            k.margin_m,
+            Closed(0.0),
+            Open(INF),
+            "m",
+        );
+        c.real("constraints.reach_m", k.reach_m, Open(0.0), Open(INF), "m");
+        c.real("constraints.l1", k.l1, Closed(0.0), Open(INF), "");
+        c.real("constraints.l2", k.l2, Closed(0.0), Open(INF), "");
+        let sum = k.l1 + k.l2;
+        if c.ok() && !(sum > 0.0 && sum.is_finite()) {
+            c.fail(
+                "constraints.l2",
+                format!(
+                    "l1 = {} and l2 = {}: allowed l1, l2 in [0, inf), not both 0, finite sum",
+                    k.l1, k.l2
+                ),
+            );
+        }
+    }
+
+    /// The NMPC's path constraints for `scenario` (`None`: unconstrained): `[constraints]`'s
+    /// values when `enabled` is `on`, or `auto` and the scenario has obstacles.
+    pub fn constraints_for(&self, scenario: &Scenario) -> Option<ConstraintConfig> {
+        self.constraints.for_scenario(scenario.world.is_some())
+    }
+
+    /// Where the NMPC's obstacle estimates come from.
+    pub fn obstacle_source(&self) -> ObstacleSource {
+        self.obstacles.source.source()
     }
 
     fn validate_scenario(&self, c: &mut Checker) {
@@ -1674,7 +1874,65 @@ impl RunSpec {
             &self.plant.substeps.to_string(),
             "RK4 steps per control period, 1..=1000",
         );
+        self.constraints_toml(&mut w);
         w.out
+    }
+
+    fn constraints_toml(&self, w: &mut Toml) {
+        let k = &self.constraints;
+        let b = |v: bool| v.to_string();
+        w.table(
+            "constraints",
+            "the NMPC's soft path constraints (slack-penalised rows)",
+        );
+        w.kv(
+            "enabled",
+            &qs(k.enabled.name()),
+            &format!(
+                "auto (on for {}, the scenarios with obstacles) | on (the limits without obstacles too) | off (no rows at all)",
+                scenario::OBSTACLE_NAMES.join("|")
+            ),
+        );
+        w.kv(
+            "floor",
+            &b(k.floor),
+            "altitude floor z >= z_min_m: true | false",
+        );
+        w.kv("z_min_m", &f(k.z_min_m), "m, finite");
+        w.kv(
+            "speed_limit",
+            &b(k.speed_limit),
+            "speed limit |v| <= v_max_m_s: true | false",
+        );
+        w.kv("v_max_m_s", &f(k.v_max_m_s), "m/s, (0, inf)");
+        w.kv(
+            "tilt_limit",
+            &b(k.tilt_limit),
+            "tilt limit of the body z axis: true | false",
+        );
+        w.kv("tilt_max_deg", &f(k.tilt_max_deg), "deg, (0, 180)");
+        w.kv(
+            "margin_m",
+            &f(k.margin_m),
+            "m, [0, inf): distance kept from obstacle surfaces and walls",
+        );
+        w.kv(
+            "reach_m",
+            &f(k.reach_m),
+            "m, (0, inf): obstacles farther than this from their surface are left out",
+        );
+        w.kv("l1", &f(k.l1), "linear slack penalty, [0, inf)");
+        w.kv(
+            "l2",
+            &f(k.l2),
+            "quadratic slack penalty, [0, inf); l1 and l2 not both 0",
+        );
+        w.table("obstacles", "the obstacle scenarios' perception");
+        w.kv(
+            "source",
+            &qs(self.obstacles.source.name()),
+            "ranger (multi-ranger deck and tracker) | truth (the true obstacles and walls)",
+        );
     }
 
     fn scenario_toml(&self, w: &mut Toml) {
@@ -1972,6 +2230,34 @@ mod tests {
         assert_eq!(locate(text, "scenario.helix.radius_m"), Some((5, 1)));
         assert_eq!(locate(text, "preset"), Some((1, 1)));
         assert_eq!(locate(text, "horizon.tf_s"), None);
+    }
+
+    #[test]
+    fn constraint_checks_follow_constraint_config_validate() {
+        let bad = [f64::NAN, f64::INFINITY, -1.0, 0.0, 180.0, 1e300];
+        let good = [0.5, 2.0, 90.0];
+        let set = |c: &mut ConstraintsSpec, i: usize, v: f64| match i {
+            0 => c.z_min_m = v,
+            1 => c.v_max_m_s = v,
+            2 => c.tilt_max_deg = v,
+            3 => c.margin_m = v,
+            4 => c.reach_m = v,
+            5 => c.l1 = v,
+            _ => c.l2 = v,
+        };
+        for i in 0..7 {
+            for v in bad.iter().chain(&good) {
+                let mut s = RunSpec::preset("default").unwrap();
+                set(&mut s.constraints, i, *v);
+                let ours = s.validate().is_ok();
+                let theirs = s.constraints.config().validate().is_ok();
+                assert_eq!(ours, theirs, "field {i} = {v}: {:?}", s.validate());
+            }
+        }
+        let mut s = RunSpec::preset("default").unwrap();
+        (s.constraints.l1, s.constraints.l2) = (0.0, 0.0);
+        assert!(s.constraints.config().validate().is_err());
+        assert_eq!(s.validate().unwrap_err().0, "constraints.l2");
     }
 
     #[test]

@@ -21,8 +21,8 @@ pub mod progress;
 
 use clap::{Args, Parser, Subcommand};
 use config::{
-    ConfigFile, Overrides, PlantKind, QpArg, ReferenceArg, RunSpec, ScenarioSpec, SensArg,
-    WarmStartArg,
+    ConfigFile, ConstraintsArg, ObstacleSourceArg, Overrides, PlantKind, QpArg, ReferenceArg,
+    RunSpec, ScenarioSpec, SensArg, WarmStartArg,
 };
 pub use error::CliError;
 use nanompc_sim::scenario;
@@ -162,6 +162,13 @@ pub struct SimArgs {
     /// ideal plant; the realistic plant flies the campaign's NMPC.
     #[arg(long, value_enum)]
     pub plant: Option<PlantArg>,
+    /// The NMPC's soft path constraints (floor, speed, tilt, keep-out): auto (on for the
+    /// obstacle scenarios), on, or off (none: the baseline).
+    #[arg(long, value_enum, value_name = "MODE")]
+    pub constraints: Option<ConstraintsArg>,
+    /// The NMPC's obstacle estimates: ranger (default: multi-ranger deck and tracker) or truth.
+    #[arg(long, value_enum, value_name = "SOURCE")]
+    pub obstacles: Option<ObstacleSourceArg>,
     #[command(flatten)]
     pub output: OutputArgs,
 }
@@ -332,6 +339,8 @@ impl SimArgs {
             duration_s: self.duration,
             substeps: self.substeps,
             plant: self.plant.map(PlantArg::kind),
+            constraints: self.constraints,
+            obstacles: self.obstacles,
         })
     }
 

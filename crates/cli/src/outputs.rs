@@ -5,11 +5,13 @@ use crate::config::{PlantKind, RunSpec, realistic_description};
 use crate::error::{CliError, io_err};
 use crate::progress::Progress;
 use nanompc_plot::{Figure, LogData, PlotOptions};
-use nanompc_sim::campaign::{self, ControllerKind, ControllerSet};
+use nanompc_sim::campaign::{self, CampaignError, ControllerKind, ControllerSet};
 use nanompc_sim::log::write_csv;
-use nanompc_sim::nmpc::{ConstraintConfig, NmpcController};
-use nanompc_sim::obstacle_plant::{ObstaclePlant, ObstacleSource};
-use nanompc_sim::plant13::PlantConfig;
+use nanompc_sim::nmpc::NmpcController;
+use nanompc_sim::obstacle_plant::ObstaclePlant;
+use nanompc_sim::plant::Plant;
+use nanompc_sim::plant13::{Crash, CrashReason, PlantConfig, RealisticPlant};
+use nanompc_sim::scenario::Scenario;
 use nanompc_sim::summary::Summary;
 use nanompc_sim::{RatePlant, RunOptions, RunResult, run_with};
 use serde_json::Value;
@@ -37,37 +39,48 @@ pub const DEFAULT_SEED: u64 = 1;
 /// flown from the ground ([`campaign::ground_start`], [`campaign::TAKEOFF_S`]) by the campaign's
 /// NMPC ([`ControllerSet::realistic`] for [`PlantConfig::default`]'s vehicle) on
 /// [`PlantConfig::default`], seed [`DEFAULT_SEED`]; the summary's configuration is that NMPC's.
+///
+/// On both plants the NMPC's path constraints are `[constraints]`'s ([`RunSpec::constraints_for`]:
+/// by default on exactly for the scenarios with obstacles) and the obstacle estimates come from
+/// `[obstacles] source`. With the constraints off, a scenario with obstacles is flown without
+/// keep-out rows (the obstacles are still there: a collision ends it as a crash).
 pub fn fly(spec: &RunSpec, progress: &mut Progress, label: &str) -> Result<Outcome, CliError> {
     let scenario = spec.build_scenario()?;
     let mut spec = spec.clone();
     spec.record(&scenario);
+    let constraints = spec.constraints_for(&scenario);
     if spec.plant.kind == PlantKind::Realistic {
         let pc = PlantConfig::default();
-        let cerr = |e: campaign::CampaignError| CliError::msg(format!("realistic plant: {e}"));
+        let cerr = |e: CampaignError| CliError::msg(format!("realistic plant: {e}"));
         let vehicle = pc
             .nominal_vehicle()
-            .map_err(|e| cerr(campaign::CampaignError::Plant(e)))?;
-        let set = ControllerSet::realistic(vehicle);
+            .map_err(|e| cerr(CampaignError::Plant(e)))?;
+        let mut set = ControllerSet::realistic(vehicle);
+        set.obstacles = spec.obstacle_source();
+        if let Some(c) = constraints {
+            set.obstacle_constraints = c;
+            set.nmpc.constraints = Some(c);
+        }
         // The written configuration and the figures' bounds are the vehicle that flew.
         spec.set_vehicle(&pc.vehicle).map_err(CliError::msg)?;
         let sc = campaign::ground_start(scenario, campaign::TAKEOFF_S);
         progress.update(label, 0, 1);
-        let o = campaign::run_one_with(ControllerKind::Nmpc, &set, &sc, &pc, DEFAULT_SEED)
-            .map_err(cerr)?;
+        let (run, crash, min_dist) = if constraints.is_none() && sc.world.is_some() {
+            // `run_one_with` gives the NMPC `obstacle_constraints` whenever there are obstacles.
+            fly_realistic_unconstrained(&set, &sc, &pc).map_err(cerr)?
+        } else {
+            let o = campaign::run_one_with(ControllerKind::Nmpc, &set, &sc, &pc, DEFAULT_SEED)
+                .map_err(cerr)?;
+            (o.result, o.crash, o.min_obstacle_dist_m)
+        };
         progress.update(label, 1, 1);
-        let summary = Summary::of(&o.result, &set.nmpc, &realistic_description(&pc))
-            .with_crash(o.crash.map(|c| (c.t_s, c.reason.as_str())))
-            .with_obstacle_dist(o.min_obstacle_dist_m);
-        return Ok(Outcome {
-            spec,
-            run: o.result,
-            summary,
-        });
+        let summary = Summary::of(&run, &set.nmpc, &realistic_description(&pc))
+            .with_crash(crash.map(|c| (c.t_s, c.reason.as_str())))
+            .with_obstacle_dist(min_dist);
+        return Ok(Outcome { spec, run, summary });
     }
     let mut config = spec.nmpc_config();
-    if scenario.world.is_some() && config.constraints.is_none() {
-        config.constraints = Some(ConstraintConfig::obstacles());
-    }
+    config.constraints = constraints;
     let ctl = NmpcController::new(config.clone())
         .map_err(|e| CliError::msg(format!("controller configuration: {e}")))?;
     let plant = RatePlant::new(&config.vehicle, scenario.initial, spec.plant.substeps);
@@ -84,7 +97,7 @@ pub fn fly(spec: &RunSpec, progress: &mut Progress, label: &str) -> Result<Outco
         }
         Some(world) => {
             let mut plant =
-                ObstaclePlant::new(plant, world.clone(), ObstacleSource::ranger(), DEFAULT_SEED)
+                ObstaclePlant::new(plant, world.clone(), spec.obstacle_source(), DEFAULT_SEED)
                     .map_err(CliError::msg)?;
             let mut ctl = ctl.with_obstacle_feed(plant.feed());
             let run = run_with(&mut ctl, &mut plant, &scenario, &opts, &mut report);
@@ -96,6 +109,46 @@ pub fn fly(spec: &RunSpec, progress: &mut Progress, label: &str) -> Result<Outco
         .with_crash(crash)
         .with_obstacle_dist(min_dist);
     Ok(Outcome { spec, run, summary })
+}
+
+/// The campaign's NMPC of `set` (its `nmpc.constraints`, here `None`) on the realistic plant
+/// among `sc`'s obstacles, seed [`DEFAULT_SEED`]: [`campaign::run_one_with`]'s obstacle branch
+/// without the constraints it adds there. Returns the log, the crash (a collision included) and
+/// the smallest obstacle distance.
+fn fly_realistic_unconstrained(
+    set: &ControllerSet,
+    sc: &Scenario,
+    pc: &PlantConfig,
+) -> Result<(RunResult, Option<Crash>, Option<f64>), CampaignError> {
+    let world = sc
+        .world
+        .clone()
+        .ok_or_else(|| CampaignError::Invalid("no obstacles".into()))?;
+    let v = pc.nominal_vehicle()?;
+    let inner = RealisticPlant::new(pc, sc.initial, DEFAULT_SEED)?;
+    let thrust0 = if inner.on_ground() {
+        0.0
+    } else {
+        v.hover_thrust_n()
+    };
+    let link = inner.sensor_link();
+    let mut plant = ObstaclePlant::new(inner, world, set.obstacles.clone(), DEFAULT_SEED)
+        .map_err(CampaignError::Invalid)?;
+    let mut ctrl = campaign::build_controller(ControllerKind::Nmpc, set, link, thrust0, None)?;
+    let opts = RunOptions {
+        duration_s: None,
+        gravity_m_s2: v.gravity_m_s2,
+    };
+    let run = run_with(ctrl.as_mut(), &mut plant, sc, &opts, &mut |_, _| {});
+    let crash = plant.inner().crash().or_else(|| {
+        plant.collided().map(|t_s| Crash {
+            t_s,
+            reason: CrashReason::Collision,
+            vz_m_s: plant.state().vel[2],
+            tilt_deg: plant.inner().tilt_deg(),
+        })
+    });
+    Ok((run, crash, Some(plant.min_clearance_m())))
 }
 
 /// File names written into an output folder.
@@ -132,11 +185,56 @@ pub fn write_outputs(
     let cfg = dir.join(CONFIG);
     write(&cfg, o.spec.to_toml().as_bytes())?;
     let mut files = vec![log, sj, cfg];
+    let wj = dir.join(nanompc_plot::WORLD_FILE);
+    match world_data(o)? {
+        Some(world) => {
+            world.write_json_file(&wj)?;
+            files.push(wj);
+        }
+        // A stale world of an earlier run in the same folder would be drawn by `plot DIR`.
+        None if wj.exists() => std::fs::remove_file(&wj).map_err(|e| io_err(&wj, e))?,
+        None => {}
+    }
     if plots {
         let summary = serde_json::to_value(&o.summary).map_err(|e| CliError::msg(e.to_string()))?;
         files.extend(plot_dir(dir, Some(&o.spec), Some(&summary), progress)?);
     }
     Ok(files)
+}
+
+/// The world of `o`'s run as the figures draw it, in the log's timeline, or `None` without
+/// obstacles or walls: on the realistic plant the run starts on the ground
+/// ([`campaign::ground_start`], [`campaign::TAKEOFF_S`] before the scenario's `t = 0`), so its
+/// moving obstacles are shifted as the flight saw them ([`nanompc_sim::world::World::delayed`]).
+/// The body radius is the obstacle plant's ([`nanompc_sim::obstacle_plant::BODY_RADIUS_M`]);
+/// the margin is the NMPC's keep-out margin ([`RunSpec::constraints_for`]), `None` with the
+/// constraints off.
+pub fn world_data(o: &Outcome) -> Result<Option<nanompc_plot::WorldData>, CliError> {
+    use nanompc_plot::ObstacleData;
+    use nanompc_quad::Shape;
+    let scenario = o.spec.build_scenario()?;
+    let margin_m = o.spec.constraints_for(&scenario).map(|c| c.margin_m);
+    let world = if o.spec.plant.kind == PlantKind::Realistic {
+        campaign::ground_start(scenario, campaign::TAKEOFF_S).world
+    } else {
+        scenario.world
+    };
+    let Some(world) = world.filter(|w| !w.is_empty()) else {
+        return Ok(None);
+    };
+    let mut data = nanompc_plot::WorldData::new(nanompc_sim::obstacle_plant::BODY_RADIUS_M);
+    data.margin_m = margin_m;
+    for ob in &world.obstacles {
+        let d = match ob.shape {
+            Shape::Sphere => ObstacleData::sphere(ob.center, ob.radius),
+            Shape::Cylinder => ObstacleData::cylinder(ob.center[0], ob.center[1], ob.radius),
+        };
+        data = data.with_obstacle(d.moving(ob.velocity));
+    }
+    for w in &world.walls {
+        data = data.with_wall(w.point, w.normal);
+    }
+    Ok(Some(data))
 }
 
 /// The plot settings of a run: title and the vehicle's input bounds.
@@ -173,11 +271,15 @@ pub fn plot_dir(
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_else(|| "run".into()),
     };
-    let opts = plot_options(&title, spec);
+    let mut opts = plot_options(&title, spec);
+    let wj = dir.join(nanompc_plot::WORLD_FILE);
+    if wj.exists() {
+        opts = opts.with_world(nanompc_plot::WorldData::from_json_file(&wj)?);
+    }
     let runs = [("", &log)];
     let figures: Vec<Figure> = Figure::ALL
         .into_iter()
-        .filter(|f| f.is_available(&runs))
+        .filter(|f| f.is_available_with(&runs, &opts))
         .collect();
     let total = figures.len() + 1;
     let label = format!("{title}: plotting");
@@ -198,6 +300,11 @@ pub fn plot_dir(
         (
             CONFIG,
             "the exact configuration: `nanompc sim --config config.toml` runs it again",
+        ),
+        (
+            nanompc_plot::WORLD_FILE,
+            "the obstacles and walls in the log's timeline (centres at its t = 0), the body \
+             radius and the keep-out margin",
         ),
     ] {
         if dir.join(f).exists() {

@@ -1,9 +1,10 @@
 //! The animated GIF of the 3-D flight: the 3-D figure's projection, the reference, the flown
-//! trail so far, and the body axes at each frame.
+//! trail so far, and the body axes and the moving obstacles at each frame.
 //!
-//! The static part (box, grid, labels, reference) is drawn once; the trail is drawn
-//! incrementally onto a persistent buffer; each frame copies it and adds the reference again (so
-//! that it stays visible over the trail), the body axes and the time. Colours map to a fixed 255-colour palette through a 15-bit lookup table, and every
+//! The static part (box, grid, labels, walls and resting obstacles, reference) is drawn once; the
+//! trail is drawn incrementally onto a persistent buffer; each frame copies it and adds the
+//! moving obstacles where they are at the frame's time, the reference again (so that it stays
+//! visible over the trail), the body axes and the time. Colours map to a fixed 255-colour palette through a 15-bit lookup table, and every
 //! frame after the first stores only the bounding box of the pixels that changed, with
 //! unchanged pixels transparent.
 
@@ -11,9 +12,14 @@ use crate::chart2d::{LegendEntry, Sample, Sizes};
 use crate::error::{PlotError, draw_err};
 use crate::log::{LogData, quat_body_axes};
 use crate::options::PlotOptions;
-use crate::scene3d::{draw_frame, draw_path, draw_reference, reference_legend};
+use crate::scene3d::{
+    draw_frame, draw_obstacle, draw_path, draw_reference, draw_static_world, reference_legend,
+    world_legend_3d,
+};
 use crate::style::{AXIS_RGB, BOUND_GREY, FAMILY, FLOWN_RED, GRID, INK, PANE, REF_BLUE};
 use crate::text::Raster;
+use crate::topview::{OBSTACLE, WALL};
+use crate::world::ObstacleData;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::borrow::Cow;
@@ -111,13 +117,21 @@ pub(crate) fn render_gif(log: &LogData, opts: &PlotOptions) -> Result<Vec<u8>, P
     let (wu, hu) = (w as usize, h as usize);
     let sz = sizes(w);
     let runs = [("", log)];
-    let legend = [
+    let mut legend = vec![
         reference_legend(log),
         LegendEntry::new("flown", TRAIL, Sample::Solid),
         LegendEntry::new("body x", AXIS_RGB[0], Sample::Solid),
         LegendEntry::new("body y", AXIS_RGB[1], Sample::Solid),
         LegendEntry::new("body z", AXIS_RGB[2], Sample::Solid),
     ];
+    if let Some(w) = &opts.world {
+        legend.extend(world_legend_3d(w, ""));
+    }
+    let moving: Vec<&ObstacleData> = opts
+        .world
+        .iter()
+        .flat_map(|w| w.obstacles.iter().filter(|o| o.is_moving()))
+        .collect();
     let title = opts.figure_title("3-D flight");
     let pos = [&log.pos[0][..], &log.pos[1], &log.pos[2]];
 
@@ -126,6 +140,9 @@ pub(crate) fn render_gif(log: &LogData, opts: &PlotOptions) -> Result<Vec<u8>, P
     let scene = {
         let root = Raster::with_buffer(&mut trail, (w, h)).into_drawing_area();
         let scene = draw_frame(&root, &runs, opts, &title, &legend, sz)?;
+        if let Some(w) = &opts.world {
+            draw_static_world(&root, &scene, w)?;
+        }
         draw_reference(&root, &scene.view, log, sz)?;
         root.present().map_err(draw_err)?;
         scene
@@ -149,6 +166,8 @@ pub(crate) fn render_gif(log: &LogData, opts: &PlotOptions) -> Result<Vec<u8>, P
         PANE,
         INK,
         BOUND_GREY,
+        OBSTACLE,
+        WALL,
     ]);
     let mut out = Vec::new();
     let mut enc = gif::Encoder::new(&mut out, w as u16, h as u16, &quant.palette)
@@ -179,6 +198,10 @@ pub(crate) fn render_gif(log: &LogData, opts: &PlotOptions) -> Result<Vec<u8>, P
         frame_rgb.copy_from_slice(&trail);
         {
             let root = Raster::with_buffer(&mut frame_rgb, (w, h)).into_drawing_area();
+            // Moving obstacles where they are now.
+            for o in &moving {
+                draw_obstacle(&root, &scene, o, log.t[k], 0.45, INK.stroke_width(1))?;
+            }
             // The reference again, over the trail, as in the static figure.
             draw_reference(&root, &scene.view, log, sz)?;
             let p = [pos[0][k], pos[1][k], pos[2][k]];

@@ -10,14 +10,14 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 /// A linear axis whose grid lines and labels sit exactly at the given ticks.
 #[derive(Clone, Debug)]
-struct Ticked {
+pub(crate) struct Ticked {
     lo: f64,
     hi: f64,
     ticks: Vec<f64>,
 }
 
 impl Ticked {
-    fn new(a: &Axis) -> Self {
+    pub(crate) fn new(a: &Axis) -> Self {
         Self {
             lo: a.lo,
             hi: a.hi,
@@ -163,6 +163,13 @@ pub(crate) enum Sample {
     Marker,
     /// A hollow circle.
     Ring,
+    /// A filled circle of the given opacity (percent) with a solid outline: an obstacle.
+    Disc {
+        /// Fill opacity, 0 to 100.
+        alpha_pct: u8,
+    },
+    /// A thick solid line: a wall.
+    Thick,
 }
 
 /// A legend entry.
@@ -286,6 +293,18 @@ pub(crate) fn draw_legend<DB: DrawingBackend>(
                         (0.4 * size) as i32,
                         e.color.stroke_width(2),
                     ))
+                    .map_err(draw_err)?,
+                Sample::Disc { alpha_pct } => {
+                    let c = (x + sample / 2, y);
+                    let r = (0.5 * size) as i32;
+                    let alpha = f64::from(alpha_pct.min(100)) / 100.0;
+                    root.draw(&Circle::new(c, r, e.color.mix(alpha).filled()))
+                        .map_err(draw_err)?;
+                    root.draw(&Circle::new(c, r, e.color.stroke_width(1)))
+                        .map_err(draw_err)?;
+                }
+                Sample::Thick => root
+                    .draw(&PathElement::new(pts, e.color.stroke_width(5)))
                     .map_err(draw_err)?,
             }
             let ts = TextStyle::from(font.clone())

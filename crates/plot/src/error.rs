@@ -48,6 +48,13 @@ pub enum PlotError {
         /// What is wrong.
         message: String,
     },
+    /// A world description ([`crate::WorldData`]) holds a value out of range.
+    InvalidWorld {
+        /// File (or source name) of the world description.
+        file: String,
+        /// What is wrong.
+        message: String,
+    },
     /// An option is out of range.
     InvalidOptions(String),
     /// The drawing backend failed.
@@ -72,6 +79,7 @@ impl fmt::Display for PlotError {
             } => write!(f, "{file}:{line}: column {column}: {message}"),
             PlotError::Empty { file, message } => write!(f, "{file}: {message}"),
             PlotError::InvalidLog { name, message } => write!(f, "log '{name}': {message}"),
+            PlotError::InvalidWorld { file, message } => write!(f, "{file}: {message}"),
             PlotError::InvalidOptions(m) => write!(f, "invalid plot options: {m}"),
             PlotError::Draw(m) => write!(f, "drawing failed: {m}"),
             PlotError::Encode(m) => write!(f, "encoding failed: {m}"),

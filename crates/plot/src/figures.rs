@@ -148,10 +148,11 @@ pub(crate) fn build(
                 include: vec![0.0],
             }]
         }
-        Figure::Trajectory3d => {
-            return Err(PlotError::InvalidOptions(
-                "the 3-D trajectory is not a time-series figure".into(),
-            ));
+        Figure::Trajectory3d | Figure::TopView => {
+            return Err(PlotError::InvalidOptions(format!(
+                "{} is not a time-series figure",
+                figure.title()
+            )));
         }
     };
     Ok(Stacked {

@@ -9,12 +9,19 @@
 //! | [`Figure::Velocity`] | `velocity` | vx, vy, vz vs reference, when logged |
 //! | [`Figure::Attitude`] | `attitude` | roll, pitch, yaw in degrees (ZYX Euler angles of the quaternion) |
 //! | [`Figure::Inputs`] | `inputs` | thrust (N) and body rates (rad/s) with their bounds dashed |
-//! | [`Figure::Trajectory3d`] | `trajectory_3d` | orthographic 3-D view: reference blue, flown red |
+//! | [`Figure::Trajectory3d`] | `trajectory_3d` | orthographic 3-D view: reference blue, flown red, obstacles and walls grey |
+//! | [`Figure::TopView`] | `topview` | the x-y plane at equal scale with the obstacles and walls (written with a world only) |
 //! | [`Figure::SolverTime`] | `solver_time` | solve time per step (us) with its median |
 //! | [`Figure::PositionError`] | `position_error` | Euclidean position error (m) |
 //!
 //! each as SVG and PNG, plus `flight.gif` (the 3-D view with the flown trail and the body axes:
-//! x red, y green, z blue) and `report.md` ([`write_report`]).
+//! x red, y green, z blue, and the obstacles where they are at each frame) and `report.md`
+//! ([`write_report`]).
+//!
+//! The surroundings of a flight (spheres and vertical cylinders, possibly moving, and walls) are
+//! a [`WorldData`], read from and written to `world.json` ([`WORLD_FILE`]) and passed in
+//! [`PlotOptions::world`]; without one the top view is not written and the other figures show
+//! the paths alone.
 //!
 //! Several runs can be overlaid (`&[(name, &LogData)]`): the first run's reference is drawn,
 //! each run in its own colour (the first red).
@@ -49,11 +56,14 @@ mod report;
 mod scene3d;
 mod style;
 mod text;
+mod topview;
+mod world;
 
 pub use error::PlotError;
 pub use log::{LogData, REQUIRED_COLUMNS, quat_body_axes, quat_to_euler_rad};
 pub use options::PlotOptions;
 pub use report::{report_markdown, write_report};
+pub use world::{ObstacleData, ObstacleShape, WORLD_FILE, WallData, WorldData};
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -79,6 +89,8 @@ pub enum Figure {
     Inputs,
     /// The 3-D trajectory: reference and flown path.
     Trajectory3d,
+    /// The x-y plane at equal scale: reference, flown path, obstacles and walls.
+    TopView,
     /// Solver time per step with its median.
     SolverTime,
     /// Euclidean position error over time.
@@ -87,8 +99,9 @@ pub enum Figure {
 
 impl Figure {
     /// Every figure, in report order.
-    pub const ALL: [Figure; 7] = [
+    pub const ALL: [Figure; 8] = [
         Figure::Trajectory3d,
+        Figure::TopView,
         Figure::Position,
         Figure::Velocity,
         Figure::Attitude,
@@ -105,6 +118,7 @@ impl Figure {
             Figure::Attitude => "attitude",
             Figure::Inputs => "inputs",
             Figure::Trajectory3d => "trajectory_3d",
+            Figure::TopView => "topview",
             Figure::SolverTime => "solver_time",
             Figure::PositionError => "position_error",
         }
@@ -118,6 +132,7 @@ impl Figure {
             Figure::Attitude => "Attitude (ZYX Euler angles)",
             Figure::Inputs => "Control inputs",
             Figure::Trajectory3d => "3-D trajectory",
+            Figure::TopView => "Top view (x-y, equal scale)",
             Figure::SolverTime => "Solver time per control step",
             Figure::PositionError => "Position error",
         }
@@ -129,16 +144,27 @@ impl Figure {
             Figure::Position | Figure::Velocity | Figure::Attitude => (1000, 860),
             Figure::Inputs => (1000, 1060),
             Figure::Trajectory3d => (940, 860),
+            Figure::TopView => (1000, 760),
             Figure::SolverTime | Figure::PositionError => (1000, 480),
         }
     }
 
     /// Whether the logs hold what the figure needs: the solver-time figure needs a `solve_us`
-    /// column in at least one run; the others need only the required columns.
+    /// column in at least one run; the others need only the required columns (the top view
+    /// can be rendered without a world: paths only).
     pub fn is_available(self, runs: &[Run<'_>]) -> bool {
         match self {
             Figure::SolverTime => runs.iter().any(|(_, l)| l.solve_us.is_some()),
             _ => !runs.is_empty(),
+        }
+    }
+
+    /// Whether [`write_all_runs`] writes the figure for these logs and options:
+    /// [`Figure::is_available`], and for the top view a world in [`PlotOptions::world`].
+    pub fn is_available_with(self, runs: &[Run<'_>], opts: &PlotOptions) -> bool {
+        match self {
+            Figure::TopView => opts.world.is_some() && self.is_available(runs),
+            _ => self.is_available(runs),
         }
     }
 }
@@ -159,6 +185,7 @@ fn draw<DB: DrawingBackend>(
 ) -> Result<(), PlotError> {
     match figure {
         Figure::Trajectory3d => scene3d::draw_trajectory(root, runs, opts, chart2d::PAPER),
+        Figure::TopView => topview::draw_topview(root, runs, opts, chart2d::PAPER),
         _ => {
             let fig = figures::build(figure, runs, opts)?;
             chart2d::draw_stacked(root, &fig, chart2d::PAPER)
@@ -245,8 +272,8 @@ pub fn write_animation(
     write_file(dir.join(format!("{ANIMATION_STEM}.gif")), &gif)
 }
 
-/// Writes every available figure of `runs` (SVG and PNG) and the animation of the first run;
-/// returns the paths in report order.
+/// Writes every figure of `runs` that [`Figure::is_available_with`] allows (SVG and PNG) and the
+/// animation of the first run; returns the paths in report order.
 pub fn write_all_runs(
     dir: &Path,
     runs: &[Run<'_>],
@@ -255,7 +282,7 @@ pub fn write_all_runs(
     check(runs, opts)?;
     let mut files = Vec::new();
     for figure in Figure::ALL {
-        if figure.is_available(runs) {
+        if figure.is_available_with(runs, opts) {
             files.extend(write_figure(dir, figure, runs, opts)?);
         }
     }

@@ -1,6 +1,7 @@
 //! Plot settings.
 
 use crate::error::PlotError;
+use crate::world::WorldData;
 
 /// Settings shared by every figure and the animation.
 ///
@@ -27,6 +28,9 @@ pub struct PlotOptions {
     pub view_azimuth_deg: f64,
     /// Elevation of the 3-D view in degrees above the horizontal plane, in `[0, 90]`.
     pub view_elevation_deg: f64,
+    /// The obstacles and walls of the flight, in the log's timeline: drawn in the top view (which
+    /// [`crate::write_all_runs`] writes only with a world), the 3-D figure and the animation.
+    pub world: Option<WorldData>,
 }
 
 impl Default for PlotOptions {
@@ -40,6 +44,7 @@ impl Default for PlotOptions {
             gif_speedup: 1.0,
             view_azimuth_deg: -60.0,
             view_elevation_deg: 25.0,
+            world: None,
         }
     }
 }
@@ -87,7 +92,17 @@ impl PlotOptions {
                 self.view_elevation_deg
             ));
         }
+        if let Some(w) = &self.world {
+            w.validate("world")?;
+        }
         Ok(())
+    }
+
+    /// Sets [`PlotOptions::world`].
+    #[must_use]
+    pub fn with_world(mut self, world: WorldData) -> Self {
+        self.world = Some(world);
+        self
     }
 
     /// Sets [`PlotOptions::title`].

@@ -14,6 +14,10 @@ use crate::figures::run_label;
 use crate::log::LogData;
 use crate::options::PlotOptions;
 use crate::style::{Axis, FAMILY, GRID, INK, PANE, REF_BLUE, run_color};
+use crate::topview::{
+    OBSTACLE, WALL, WallTrace, clip_line_box, closest_row, obstacle_dist, wall_line,
+};
+use crate::world::{ObstacleData, ObstacleShape, WorldData};
 use plotters::coord::Shift;
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
@@ -105,6 +109,28 @@ impl Scene {
                 }
             }
         }
+        if let Some(w) = &opts.world {
+            include_world(w, &mut lo, &mut hi);
+            // Moving obstacles where the first run came closest (as the figure draws them).
+            if let Some((_, log0)) = runs.first() {
+                for o in w.obstacles.iter().filter(|o| o.is_moving()) {
+                    if let Some((i, _)) = closest_row(log0.len(), |i| obstacle_dist(o, log0, i)) {
+                        let c = o.center_at(log0.t[i]);
+                        let dims = if o.shape == ObstacleShape::Cylinder {
+                            2
+                        } else {
+                            3
+                        };
+                        for a in 0..dims {
+                            for v in [c[a] - o.radius_m, c[a] + o.radius_m] {
+                                lo[a] = lo[a].min(v);
+                                hi[a] = hi[a].max(v);
+                            }
+                        }
+                    }
+                }
+            }
+        }
         for a in 0..3 {
             if lo[a] > hi[a] {
                 (lo[a], hi[a]) = (0.0, 1.0);
@@ -179,6 +205,234 @@ impl Scene {
             self.axes[a].lo
         }
     }
+}
+
+/// Widens the data box `lo`..`hi` to hold the resting obstacles (a cylinder in x and y only)
+/// and, in x and y, the nearest point of every vertical wall to the box's middle.
+fn include_world(w: &WorldData, lo: &mut [f64; 3], hi: &mut [f64; 3]) {
+    let mid: [f64; 3] = std::array::from_fn(|a| 0.5 * (lo[a] + hi[a]));
+    let mut add = |a: usize, v: f64| {
+        if v.is_finite() {
+            lo[a] = lo[a].min(v);
+            hi[a] = hi[a].max(v);
+        }
+    };
+    for o in w.obstacles.iter().filter(|o| !o.is_moving()) {
+        let dims = match o.shape {
+            ObstacleShape::Cylinder => 2,
+            _ => 3,
+        };
+        for a in 0..dims {
+            add(a, o.center_m[a] - o.radius_m);
+            add(a, o.center_m[a] + o.radius_m);
+        }
+    }
+    if mid.iter().all(|v| v.is_finite()) {
+        for wall in &w.walls {
+            if wall.normal[2].abs() < 1e-6
+                && let Some(WallTrace {
+                    point: p, dir: u, ..
+                }) = wall_line(wall.point_m, wall.normal, mid[2], 0)
+            {
+                let s = (mid[0] - p.0) * u.0 + (mid[1] - p.1) * u.1;
+                add(0, p.0 + s * u.0);
+                add(1, p.1 + s * u.1);
+            }
+        }
+    }
+}
+
+/// Convex hull of screen points (monotone chain), counter-clockwise.
+fn hull(mut pts: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
+    pts.retain(|p| p.0.is_finite() && p.1.is_finite());
+    pts.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    pts.dedup();
+    if pts.len() < 3 {
+        return pts;
+    }
+    let cross = |o: (f64, f64), a: (f64, f64), b: (f64, f64)| {
+        (a.0 - o.0) * (b.1 - o.1) - (a.1 - o.1) * (b.0 - o.0)
+    };
+    let mut out: Vec<(f64, f64)> = Vec::with_capacity(2 * pts.len());
+    for pass in 0..2 {
+        let start = out.len();
+        let iter: Box<dyn Iterator<Item = &(f64, f64)>> = if pass == 0 {
+            Box::new(pts.iter())
+        } else {
+            Box::new(pts.iter().rev())
+        };
+        for &p in iter {
+            while out.len() >= start + 2 && cross(out[out.len() - 2], out[out.len() - 1], p) <= 0.0
+            {
+                out.pop();
+            }
+            out.push(p);
+        }
+        out.pop();
+    }
+    out
+}
+
+/// Whether `p` lies in the scene's box (z ignored for cylinders: `dims` = 2).
+fn in_box(s: &Scene, p: [f64; 3], dims: usize) -> bool {
+    (0..dims).all(|a| p[a] >= s.axes[a].lo && p[a] <= s.axes[a].hi)
+}
+
+/// Draws obstacle `o` at the log's time `t_s` (translucent, `alpha` fill) when its centre is in
+/// the box: a cylinder from the box's floor to its top, a sphere as its outline.
+pub(crate) fn draw_obstacle<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    s: &Scene,
+    o: &ObstacleData,
+    t_s: f64,
+    alpha: f64,
+    outline: ShapeStyle,
+) -> Result<(), PlotError> {
+    let c = o.center_at(t_s);
+    let r = o.radius_m;
+    let v = &s.view;
+    let n = 48;
+    let ring = |z: f64| -> Vec<(f64, f64)> {
+        (0..n)
+            .map(|k| {
+                let a = 2.0 * std::f64::consts::PI * k as f64 / n as f64;
+                v.project_f([c[0] + r * a.cos(), c[1] + r * a.sin(), z])
+            })
+            .collect()
+    };
+    let to_px = |p: &(f64, f64)| (p.0.round() as i32, p.1.round() as i32);
+    match o.shape {
+        ObstacleShape::Cylinder => {
+            if !in_box(s, c, 2) {
+                return Ok(());
+            }
+            let (bottom, top) = (ring(s.axes[2].lo), ring(s.axes[2].hi));
+            let outline_pts = hull(bottom.iter().chain(&top).copied().collect());
+            let px: Vec<(i32, i32)> = outline_pts.iter().map(to_px).collect();
+            root.draw(&Polygon::new(px.clone(), OBSTACLE.mix(alpha).filled()))
+                .map_err(draw_err)?;
+            let mut closed = px;
+            closed.push(closed[0]);
+            root.draw(&PathElement::new(closed, outline))
+                .map_err(draw_err)?;
+            // The far cap's rim, on the side the viewer looks at (the top from above).
+            let cap = if s.view.toward[2] >= 0.0 { top } else { bottom };
+            let mut rim: Vec<(i32, i32)> = cap.iter().map(to_px).collect();
+            rim.push(rim[0]);
+            root.draw(&PathElement::new(rim, outline))
+                .map_err(draw_err)?;
+        }
+        _ => {
+            if !in_box(s, c, 3) {
+                return Ok(());
+            }
+            let mut pts = Vec::with_capacity(12 * n);
+            for i in 0..=12 {
+                let lat = std::f64::consts::PI * (i as f64 / 12.0 - 0.5);
+                for k in 0..n {
+                    let a = 2.0 * std::f64::consts::PI * k as f64 / n as f64;
+                    pts.push(v.project_f([
+                        c[0] + r * lat.cos() * a.cos(),
+                        c[1] + r * lat.cos() * a.sin(),
+                        c[2] + r * lat.sin(),
+                    ]));
+                }
+            }
+            let px: Vec<(i32, i32)> = hull(pts).iter().map(to_px).collect();
+            if px.len() < 3 {
+                return Ok(());
+            }
+            root.draw(&Polygon::new(px.clone(), OBSTACLE.mix(alpha).filled()))
+                .map_err(draw_err)?;
+            let mut closed = px;
+            closed.push(closed[0]);
+            root.draw(&PathElement::new(closed, outline))
+                .map_err(draw_err)?;
+            // The equator, for depth.
+            let mut eq: Vec<(i32, i32)> = ring(c[2]).iter().map(to_px).collect();
+            eq.push(eq[0]);
+            root.draw(&PathElement::new(eq, OBSTACLE.mix(0.6).stroke_width(1)))
+                .map_err(draw_err)?;
+        }
+    }
+    Ok(())
+}
+
+/// Draws the walls (translucent, clipped to the box) and the resting obstacles.
+pub(crate) fn draw_static_world<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    s: &Scene,
+    w: &WorldData,
+) -> Result<(), PlotError> {
+    let v = &s.view;
+    let (xr, yr, zr) = (
+        (s.axes[0].lo, s.axes[0].hi),
+        (s.axes[1].lo, s.axes[1].hi),
+        (s.axes[2].lo, s.axes[2].hi),
+    );
+    for wall in &w.walls {
+        let quad: Option<[[f64; 3]; 4]> = if wall.normal[2].abs() < 1e-6 {
+            wall_line(wall.point_m, wall.normal, 0.0, 0).and_then(|t| {
+                let (p, u) = (t.point, t.dir);
+                clip_line_box(xr, yr, p, u, -1e6, 1e6).map(|(s0, s1)| {
+                    let a = (p.0 + s0 * u.0, p.1 + s0 * u.1);
+                    let b = (p.0 + s1 * u.0, p.1 + s1 * u.1);
+                    [
+                        [a.0, a.1, zr.0],
+                        [b.0, b.1, zr.0],
+                        [b.0, b.1, zr.1],
+                        [a.0, a.1, zr.1],
+                    ]
+                })
+            })
+        } else if wall.normal[0].abs() < 1e-6 && wall.normal[1].abs() < 1e-6 {
+            let z = wall.point_m[2];
+            (z >= zr.0 && z <= zr.1).then_some([
+                [xr.0, yr.0, z],
+                [xr.1, yr.0, z],
+                [xr.1, yr.1, z],
+                [xr.0, yr.1, z],
+            ])
+        } else {
+            None
+        };
+        if let Some(q) = quad {
+            let px: Vec<(i32, i32)> = q.iter().map(|p| v.project(*p)).collect();
+            root.draw(&Polygon::new(px.clone(), WALL.mix(0.16).filled()))
+                .map_err(draw_err)?;
+            let mut closed = px;
+            closed.push(closed[0]);
+            root.draw(&PathElement::new(closed, WALL.stroke_width(1)))
+                .map_err(draw_err)?;
+        }
+    }
+    for o in w.obstacles.iter().filter(|o| !o.is_moving()) {
+        draw_obstacle(root, s, o, 0.0, 0.35, OBSTACLE.stroke_width(1))?;
+    }
+    Ok(())
+}
+
+/// Legend entries of the world in the 3-D views.
+pub(crate) fn world_legend_3d(w: &WorldData, moving_note: &str) -> Vec<LegendEntry> {
+    let mut out = Vec::new();
+    if w.obstacles.iter().any(|o| !o.is_moving()) {
+        out.push(LegendEntry::new(
+            "obstacle",
+            OBSTACLE,
+            Sample::Disc { alpha_pct: 35 },
+        ));
+    }
+    if w.obstacles.iter().any(ObstacleData::is_moving) {
+        out.push(LegendEntry::new(
+            format!("moving obstacle{moving_note}"),
+            OBSTACLE,
+            Sample::Disc { alpha_pct: 45 },
+        ));
+    }
+    if !w.walls.is_empty() {
+        out.push(LegendEntry::new("wall", WALL, Sample::Thick));
+    }
+    out
 }
 
 fn corners(axes: &[Axis; 3]) -> Vec<[f64; 3]> {
@@ -567,8 +821,63 @@ pub(crate) fn draw_trajectory<DB: DrawingBackend>(
         ));
     }
     legend.push(LegendEntry::new("start", INK, Sample::Marker));
+    // Moving obstacles are drawn where they were when the first run came closest.
+    let log0 = runs[0].1;
+    let moving: Vec<(ObstacleData, f64)> = opts
+        .world
+        .iter()
+        .flat_map(|w| w.obstacles.iter().filter(|o| o.is_moving()))
+        .filter_map(|o| {
+            closest_row(log0.len(), |i| obstacle_dist(o, log0, i)).map(|(i, _)| (*o, log0.t[i]))
+        })
+        .collect();
+    if let Some(w) = &opts.world {
+        let note = match moving.as_slice() {
+            [(_, t)] => format!(" at t = {t:.1} s (closest approach), its path dotted"),
+            _ => " at the closest approach, paths dotted".to_string(),
+        };
+        legend.extend(world_legend_3d(w, &note));
+    }
     let title = opts.figure_title(crate::Figure::Trajectory3d.title());
     let scene = draw_frame(root, runs, opts, &title, &legend, sz)?;
+    if let Some(w) = &opts.world {
+        draw_static_world(root, &scene, w)?;
+        let (t0, t1) = (
+            log0.t.first().copied().unwrap_or(0.0),
+            log0.t.last().copied().unwrap_or(0.0),
+        );
+        for (o, t) in &moving {
+            // The centre's path while in the box.
+            let steps = 200;
+            let mut seg: Vec<(i32, i32)> = Vec::new();
+            let dims = if o.shape == ObstacleShape::Cylinder {
+                2
+            } else {
+                3
+            };
+            for k in 0..=steps {
+                let c = o.center_at(t0 + (t1 - t0) * k as f64 / steps as f64);
+                if in_box(&scene, c, dims) {
+                    seg.push(scene.view.project(c));
+                } else if seg.len() >= 2 {
+                    root.draw(&DashedPathElement::new(
+                        std::mem::take(&mut seg),
+                        3,
+                        4,
+                        OBSTACLE.stroke_width(1),
+                    ))
+                    .map_err(draw_err)?;
+                } else {
+                    seg.clear();
+                }
+            }
+            if seg.len() >= 2 {
+                root.draw(&DashedPathElement::new(seg, 3, 4, OBSTACLE.stroke_width(1)))
+                    .map_err(draw_err)?;
+            }
+            draw_obstacle(root, &scene, o, *t, 0.45, INK.stroke_width(1))?;
+        }
+    }
     for (i, (_, log)) in runs.iter().enumerate() {
         let p = [&log.pos[0][..], &log.pos[1], &log.pos[2]];
         draw_path(
