@@ -9,9 +9,7 @@ use nanompc_sim::campaign::{self, CampaignError, ControllerKind, ControllerSet};
 use nanompc_sim::log::write_csv;
 use nanompc_sim::nmpc::NmpcController;
 use nanompc_sim::obstacle_plant::ObstaclePlant;
-use nanompc_sim::plant::Plant;
-use nanompc_sim::plant13::{Crash, CrashReason, PlantConfig, RealisticPlant};
-use nanompc_sim::scenario::Scenario;
+use nanompc_sim::plant13::PlantConfig;
 use nanompc_sim::summary::Summary;
 use nanompc_sim::{RatePlant, RunOptions, RunResult, run_with};
 use serde_json::Value;
@@ -57,22 +55,15 @@ pub fn fly(spec: &RunSpec, progress: &mut Progress, label: &str) -> Result<Outco
             .map_err(|e| cerr(CampaignError::Plant(e)))?;
         let mut set = ControllerSet::realistic(vehicle);
         set.obstacles = spec.obstacle_source();
-        if let Some(c) = constraints {
-            set.obstacle_constraints = c;
-            set.nmpc.constraints = Some(c);
-        }
+        set.obstacle_constraints = constraints;
+        set.nmpc.constraints = constraints;
         // The written configuration and the figures' bounds are the vehicle that flew.
         spec.set_vehicle(&pc.vehicle).map_err(CliError::msg)?;
         let sc = campaign::ground_start(scenario, campaign::TAKEOFF_S);
         progress.update(label, 0, 1);
-        let (run, crash, min_dist) = if constraints.is_none() && sc.world.is_some() {
-            // `run_one_with` gives the NMPC `obstacle_constraints` whenever there are obstacles.
-            fly_realistic_unconstrained(&set, &sc, &pc).map_err(cerr)?
-        } else {
-            let o = campaign::run_one_with(ControllerKind::Nmpc, &set, &sc, &pc, DEFAULT_SEED)
-                .map_err(cerr)?;
-            (o.result, o.crash, o.min_obstacle_dist_m)
-        };
+        let o = campaign::run_one_with(ControllerKind::Nmpc, &set, &sc, &pc, DEFAULT_SEED)
+            .map_err(cerr)?;
+        let (run, crash, min_dist) = (o.result, o.crash, o.min_obstacle_dist_m);
         progress.update(label, 1, 1);
         let summary = Summary::of(&run, &set.nmpc, &realistic_description(&pc))
             .with_crash(crash.map(|c| (c.t_s, c.reason.as_str())))
@@ -109,46 +100,6 @@ pub fn fly(spec: &RunSpec, progress: &mut Progress, label: &str) -> Result<Outco
         .with_crash(crash)
         .with_obstacle_dist(min_dist);
     Ok(Outcome { spec, run, summary })
-}
-
-/// The campaign's NMPC of `set` (its `nmpc.constraints`, here `None`) on the realistic plant
-/// among `sc`'s obstacles, seed [`DEFAULT_SEED`]: [`campaign::run_one_with`]'s obstacle branch
-/// without the constraints it adds there. Returns the log, the crash (a collision included) and
-/// the smallest obstacle distance.
-fn fly_realistic_unconstrained(
-    set: &ControllerSet,
-    sc: &Scenario,
-    pc: &PlantConfig,
-) -> Result<(RunResult, Option<Crash>, Option<f64>), CampaignError> {
-    let world = sc
-        .world
-        .clone()
-        .ok_or_else(|| CampaignError::Invalid("no obstacles".into()))?;
-    let v = pc.nominal_vehicle()?;
-    let inner = RealisticPlant::new(pc, sc.initial, DEFAULT_SEED)?;
-    let thrust0 = if inner.on_ground() {
-        0.0
-    } else {
-        v.hover_thrust_n()
-    };
-    let link = inner.sensor_link();
-    let mut plant = ObstaclePlant::new(inner, world, set.obstacles.clone(), DEFAULT_SEED)
-        .map_err(CampaignError::Invalid)?;
-    let mut ctrl = campaign::build_controller(ControllerKind::Nmpc, set, link, thrust0, None)?;
-    let opts = RunOptions {
-        duration_s: None,
-        gravity_m_s2: v.gravity_m_s2,
-    };
-    let run = run_with(ctrl.as_mut(), &mut plant, sc, &opts, &mut |_, _| {});
-    let crash = plant.inner().crash().or_else(|| {
-        plant.collided().map(|t_s| Crash {
-            t_s,
-            reason: CrashReason::Collision,
-            vz_m_s: plant.state().vel[2],
-            tilt_deg: plant.inner().tilt_deg(),
-        })
-    });
-    Ok((run, crash, Some(plant.min_clearance_m())))
 }
 
 /// File names written into an output folder.

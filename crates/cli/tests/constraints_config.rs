@@ -6,49 +6,17 @@ use clap::Parser;
 use nanompc::config::{
     ConfigFile, ConstraintsArg, ObstacleSourceArg, Overrides, RunSpec, ScenarioSpec,
 };
-use nanompc::{Cli, CliError, Cmd, Ctx, run_args};
+use nanompc::{Cli, CliError, Cmd};
 use nanompc_sim::nmpc::ConstraintConfig;
 use nanompc_sim::obstacle_plant::ObstacleSource;
 use std::path::{Path, PathBuf};
 
-/// Runs `nanompc ARGS...` in process; returns stdout.
-fn nanompc(args: &[&str]) -> Result<String, CliError> {
-    let mut out = Vec::new();
-    let mut ctx = Ctx {
-        out: &mut out,
-        interactive: false,
-    };
-    let mut all = vec!["nanompc"];
-    all.extend_from_slice(args);
-    run_args(all, &mut ctx)?;
-    Ok(String::from_utf8(out).expect("utf-8 output"))
-}
-
-fn ok(args: &[&str]) -> String {
-    nanompc(args).unwrap_or_else(|e| panic!("nanompc {args:?}: {e}"))
-}
-
-fn err(args: &[&str]) -> String {
-    match nanompc(args) {
-        Ok(out) => panic!("nanompc {args:?} succeeded: {out}"),
-        Err(e) => e.to_string(),
-    }
-}
+mod common;
+use common::{err, json, ok, s};
 
 /// A fresh temporary folder for one test.
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("nanompc-constraints-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).expect("temp dir");
-    d
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("utf-8 path")
-}
-
-fn json(text: &str) -> serde_json::Value {
-    serde_json::from_str(text.trim()).unwrap_or_else(|e| panic!("not JSON ({e}): {text}"))
+    common::tmp_in("constraints", name)
 }
 
 /// The resolved configuration of `nanompc sim ARGS...` (parsed as the command line does).

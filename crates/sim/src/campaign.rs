@@ -309,8 +309,8 @@ pub struct ControllerSet {
     /// multi-ranger deck and tracker).
     pub obstacles: ObstacleSource,
     /// The NMPC's path constraints in scenarios with obstacles (when `nmpc.constraints` is
-    /// `None`).
-    pub obstacle_constraints: ConstraintConfig,
+    /// `None`); `None`: no keep-out rows (the vehicle flies into the obstacles).
+    pub obstacle_constraints: Option<ConstraintConfig>,
 }
 
 /// The control period of the realistic runs, s (100 Hz).
@@ -334,7 +334,7 @@ impl ControllerSet {
             nmpc_prediction: Some(Self::predictor(vehicle, NOMINAL_LATENCY_S)),
             baseline_prediction: None,
             obstacles: ObstacleSource::ranger(),
-            obstacle_constraints: ConstraintConfig::obstacles(),
+            obstacle_constraints: Some(ConstraintConfig::obstacles()),
         }
     }
 
@@ -859,7 +859,7 @@ pub fn run_one_with(
                 .map_err(CampaignError::Invalid)?;
             let mut set = set.clone();
             if set.nmpc.constraints.is_none() {
-                set.nmpc.constraints = Some(set.obstacle_constraints);
+                set.nmpc.constraints = set.obstacle_constraints;
             }
             let mut ctrl = build_controller(kind, &set, link, thrust0, Some(plant.feed()))?;
             let result = run_with(ctrl.as_mut(), &mut plant, scenario, &opts, &mut |_, _| {});

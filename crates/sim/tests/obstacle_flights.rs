@@ -11,11 +11,7 @@ fn fly(name: &str, source: ObstacleSource, constrained: bool) -> nanompc_sim::ca
     let mut set = ControllerSet::realistic(pc.nominal_vehicle().unwrap());
     set.obstacles = source;
     if !constrained {
-        // Keep-out rows only at a distance no obstacle ever comes within: none in force.
-        set.obstacle_constraints.reach_m = 1e-9;
-        set.obstacle_constraints.tilt_max_deg = None;
-        set.obstacle_constraints.v_max_m_s = None;
-        set.obstacle_constraints.z_min_m = None;
+        set.obstacle_constraints = None;
     }
     let sc = scenario(name).unwrap();
     run_one_with(ControllerKind::Nmpc, &set, &sc, &pc, 1).unwrap()
