@@ -170,7 +170,7 @@ impl<T: Real, const NX: usize, const NU: usize> KktSystem<T> for RiccatiKkt<'_, 
     }
 
     fn factor(&mut self, d: &[T]) -> bool {
-        self.factor_impl(d, &[])
+        self.factor_impl::<false>(d, &[])
     }
 
     fn rows(&self) -> usize {
@@ -182,7 +182,11 @@ impl<T: Real, const NX: usize, const NU: usize> KktSystem<T> for RiccatiKkt<'_, 
     }
 
     fn factor_rows(&mut self, d: &[T], w: &[T]) -> bool {
-        self.factor_impl(d, w)
+        if w.is_empty() || self.row_x.is_empty() {
+            self.factor_impl::<false>(d, &[])
+        } else {
+            self.factor_impl::<true>(d, w)
+        }
     }
 
     fn rows_mul(&mut self, z: &[T], out: &mut [T]) {
@@ -338,17 +342,16 @@ impl<T: Real, const NX: usize, const NU: usize> KktSystem<T> for RiccatiKkt<'_, 
 }
 
 impl<T: Real, const NX: usize, const NU: usize> RiccatiKkt<'_, T, NX, NU> {
-    /// The backward recursion for `H + diag(d) + G' diag(w) G` (`w` empty: no rows).
-    fn factor_impl(&mut self, d: &[T], w: &[T]) -> bool {
+    /// The backward recursion for `H + diag(d) + G' diag(w) G` (`ROWS = false`: `H + diag(d)`,
+    /// with the row terms compiled out).
+    fn factor_impl<const ROWS: bool>(&mut self, d: &[T], w: &[T]) -> bool {
         let n = self.n();
-        let nc = if w.is_empty() || self.row_x.is_empty() {
-            0
-        } else {
-            self.nc
-        };
+        let nc = if ROWS { self.nc } else { 0 };
         let mut p = *self.q_n;
-        for j in n * nc..(n + 1) * nc {
-            add_outer(&mut p, w[j], &self.row_x[j], &self.row_x[j]);
+        if ROWS {
+            for j in n * nc..(n + 1) * nc {
+                add_outer(&mut p, w[j], &self.row_x[j], &self.row_x[j]);
+            }
         }
         for k in (0..n).rev() {
             let (a, b) = (&self.a[k], &self.b[k]);
@@ -369,9 +372,11 @@ impl<T: Real, const NX: usize, const NU: usize> RiccatiKkt<'_, T, NX, NU> {
             // Re = R + D + B' PB (lower part), Se = S + B' PA.
             let mut re = *self.r;
             let mut se = *self.s;
-            for j in k * nc..(k + 1) * nc {
-                add_outer(&mut re, w[j], &self.row_u[j], &self.row_u[j]);
-                add_outer(&mut se, w[j], &self.row_u[j], &self.row_x[j]);
+            if ROWS {
+                for j in k * nc..(k + 1) * nc {
+                    add_outer(&mut re, w[j], &self.row_u[j], &self.row_u[j]);
+                    add_outer(&mut se, w[j], &self.row_u[j], &self.row_x[j]);
+                }
             }
             for i in 0..NU {
                 for j in 0..=i {
@@ -429,8 +434,10 @@ impl<T: Real, const NX: usize, const NU: usize> RiccatiKkt<'_, T, NX, NU> {
             }
             // P = Q + A' PA - Y' Y: the lower triangle, then mirrored (P stays exactly symmetric).
             let mut pn = *self.q;
-            for j in k * nc..(k + 1) * nc {
-                add_outer(&mut pn, w[j], &self.row_x[j], &self.row_x[j]);
+            if ROWS {
+                for j in k * nc..(k + 1) * nc {
+                    add_outer(&mut pn, w[j], &self.row_x[j], &self.row_x[j]);
+                }
             }
             for rr in 0..NX {
                 for c in 0..=rr {
