@@ -30,7 +30,7 @@ pub const MAX_STEPS: usize = 200;
 
 /// Scratch the method needs for `n` variables and `m` rows, in `T`s.
 pub const fn active_set_len(n: usize, m: usize) -> usize {
-    MAX_ACTIVE * n + 2 * MAX_ACTIVE * MAX_ACTIVE + MAX_ACTIVE + 2 * n + 6 * m
+    MAX_ACTIVE * n + 2 * MAX_ACTIVE * MAX_ACTIVE + MAX_ACTIVE + 4 * n + 8 * m
 }
 
 /// Why the method gave up.
@@ -100,6 +100,8 @@ struct Work<'a, T> {
     gx: &'a mut [T],
     gv: &'a mut [T],
     e: &'a mut [T],
+    /// Activity flags (0/1): rows, slack bounds (`m` each), upper, lower bounds (`n` each).
+    flags: &'a mut [T],
 }
 
 fn carve<T>(n: usize, m: usize, buf: &mut [T]) -> Option<Work<'_, T>> {
@@ -117,7 +119,8 @@ fn carve<T>(n: usize, m: usize, buf: &mut [T]) -> Option<Work<'_, T>> {
     let (ds, r) = r.split_at_mut(m);
     let (gx, r) = r.split_at_mut(m);
     let (gv, r) = r.split_at_mut(m);
-    let (e, _) = r.split_at_mut(m);
+    let (e, r) = r.split_at_mut(m);
+    let (flags, _) = r.split_at_mut(2 * m + 2 * n);
     Some(Work {
         w,
         s,
@@ -131,6 +134,7 @@ fn carve<T>(n: usize, m: usize, buf: &mut [T]) -> Option<Work<'_, T>> {
         gx,
         gv,
         e,
+        flags,
     })
 }
 
@@ -154,6 +158,26 @@ fn chol<T: Real>(q: usize, s: &[T], l: &mut [T]) -> bool {
             l[i * MAX_ACTIVE + j] = v / d;
         }
     }
+    true
+}
+
+/// Extends the Cholesky factor of the leading `(q-1) x (q-1)` block of `s` by its row `q - 1`.
+fn chol_append<T: Real>(q: usize, s: &[T], l: &mut [T]) -> bool {
+    let r = q - 1;
+    let mut d = s[r * MAX_ACTIVE + r];
+    for i in 0..r {
+        let mut v = s[r * MAX_ACTIVE + i];
+        for k in 0..i {
+            v -= l[r * MAX_ACTIVE + k] * l[i * MAX_ACTIVE + k];
+        }
+        let v = v / l[i * MAX_ACTIVE + i];
+        l[r * MAX_ACTIVE + i] = v;
+        d -= v * v;
+    }
+    if !(d > T::ZERO) || !d.is_finite() {
+        return false;
+    }
+    l[r * MAX_ACTIVE + r] = d.sqrt();
     true
 }
 
@@ -198,6 +222,14 @@ pub fn solve_soft_active_set<T: Real, K: KktSystem<T>>(
     let on = |j: usize| rows.on[j] != T::ZERO;
     let mut act = [Con::Slack(0); MAX_ACTIVE];
     let mut q = 0usize;
+    // Index of a constraint in the flags.
+    let slot = |c: Con| match c {
+        Con::Row(j) => j as usize,
+        Con::Slack(j) => m + j as usize,
+        Con::Upper(i) => 2 * m + i as usize,
+        Con::Lower(i) => 2 * m + n + i as usize,
+    };
+    wk.flags.iter_mut().for_each(|f| *f = T::ZERO);
     // Start: every soft slack held at zero by its bound, multiplier l1 (dual feasible).
     for j in 0..m {
         wk.xs[j] = T::ZERO;
@@ -211,6 +243,7 @@ pub fn solve_soft_active_set<T: Real, K: KktSystem<T>>(
             return Err(ActiveSetError::TooManyActive);
         }
         act[q] = Con::Slack(j as u32);
+        wk.flags[m + j] = T::ONE;
         wk.u[q] = rows.l1[j];
         wk.w[q * n..(q + 1) * n]
             .iter_mut()
@@ -230,31 +263,31 @@ pub fn solve_soft_active_set<T: Real, K: KktSystem<T>>(
         return Err(ActiveSetError::Degenerate);
     }
     let mut steps = 0usize;
+    sys.rows_mul(z, wk.gx);
     loop {
         // The most violated inactive constraint.
-        sys.rows_mul(z, wk.gx);
         let mut best = (T::ZERO, None::<Con>);
-        let is_active = |c: Con, act: &[Con], q: usize| act[..q].contains(&c);
+        let is_active = |c: Con, flags: &[T]| flags[slot(c)] != T::ZERO;
         for j in 0..m {
             if !on(j) {
                 continue;
             }
             let v = rows.c[j] + wk.gx[j] - wk.xs[j];
-            if v > best.0 && !is_active(Con::Row(j as u32), &act, q) {
+            if v > best.0 && !is_active(Con::Row(j as u32), wk.flags) {
                 best = (v, Some(Con::Row(j as u32)));
             }
             let v = -wk.xs[j];
-            if v > best.0 && !is_active(Con::Slack(j as u32), &act, q) {
+            if v > best.0 && !is_active(Con::Slack(j as u32), wk.flags) {
                 best = (v, Some(Con::Slack(j as u32)));
             }
         }
         for i in 0..n {
             let v = z[i] - ub[i];
-            if v > best.0 && !is_active(Con::Upper(i as u32), &act, q) {
+            if v > best.0 && !is_active(Con::Upper(i as u32), wk.flags) {
                 best = (v, Some(Con::Upper(i as u32)));
             }
             let v = lb[i] - z[i];
-            if v > best.0 && !is_active(Con::Lower(i as u32), &act, q) {
+            if v > best.0 && !is_active(Con::Lower(i as u32), wk.flags) {
                 best = (v, Some(Con::Lower(i as u32)));
             }
         }
@@ -293,10 +326,11 @@ pub fn solve_soft_active_set<T: Real, K: KktSystem<T>>(
                 return Err(ActiveSetError::MaxSteps);
             }
             // r = S^{-1} N' v.
-            let mut r = [T::ZERO; MAX_ACTIVE];
+            let mut nv_ = [T::ZERO; MAX_ACTIVE];
             for a in 0..q {
-                r[a] = dot_con(act[a], wk.vz, wk.gv, wk.vs);
+                nv_[a] = dot_con(act[a], wk.vz, wk.gv, wk.vs);
             }
+            let mut r = nv_;
             chol_solve(q, wk.l, &mut r);
             // Primal direction d = v - W r.
             wk.dz.copy_from_slice(&wk.vz[..n]);
@@ -318,9 +352,11 @@ pub fn solve_soft_active_set<T: Real, K: KktSystem<T>>(
                     _ => {}
                 }
             }
-            // n_p' d (G d in e) and the violation of p now.
-            sys.rows_mul(wk.dz, wk.e);
-            let np_d = dot_con(p, wk.dz, wk.e, wk.ds);
+            // n_p' d = n_p' v - (N' v)' r (H^{-1} symmetric), and the violation of p now.
+            let mut np_d = dot_con(p, wk.vz, wk.gv, wk.vs);
+            for a in 0..q {
+                np_d -= nv_[a] * r[a];
+            }
             let viol = violation(p, z, wk.gx, wk.xs, rows, lb, ub);
             // Partial step: the first active multiplier to reach zero.
             let mut t1 = T::INFINITY;
@@ -348,8 +384,9 @@ pub fn solve_soft_active_set<T: Real, K: KktSystem<T>>(
                 }
                 for j in 0..m {
                     wk.xs[j] -= t * wk.ds[j];
-                    wk.gx[j] -= t * wk.e[j];
                 }
+                // G z afresh (the violations of the next steps).
+                sys.rows_mul(z, wk.gx);
             }
             for a in 0..q {
                 wk.u[a] -= t * r[a];
@@ -367,15 +404,18 @@ pub fn solve_soft_active_set<T: Real, K: KktSystem<T>>(
                 }
                 wk.s[q * MAX_ACTIVE + q] = dot_con(p, wk.vz, wk.gv, wk.vs);
                 act[q] = p;
+                wk.flags[slot(p)] = T::ONE;
                 wk.u[q] = up;
                 wk.w[q * n..(q + 1) * n].copy_from_slice(&wk.vz[..n]);
                 q += 1;
-                if !chol(q, wk.s, wk.l) {
+                // Append the new row of the Cholesky factor (O(q^2)).
+                if !chol_append(q, wk.s, wk.l) {
                     return Err(ActiveSetError::Degenerate);
                 }
                 break;
             }
             // Drop k: shift the later ones down.
+            wk.flags[slot(act[k])] = T::ZERO;
             for a in k..q - 1 {
                 act[a] = act[a + 1];
                 wk.u[a] = wk.u[a + 1];
@@ -390,8 +430,11 @@ pub fn solve_soft_active_set<T: Real, K: KktSystem<T>>(
                 }
             }
             q -= 1;
-            if !chol(q, wk.s, wk.l) {
-                return Err(ActiveSetError::Degenerate);
+            // Rows before k of the factor are unchanged: recompute from k on.
+            for r in k + 1..=q {
+                if !chol_append(r, wk.s, wk.l) {
+                    return Err(ActiveSetError::Degenerate);
+                }
             }
         }
     }

@@ -68,6 +68,11 @@ pub enum QpMethod {
 /// the QP, which is solved again). In the rows' own units (metres for distances).
 pub const ROW_SCREEN: f64 = 0.1;
 
+/// Path-constraint rows whose value at the iterate is below minus this are not linearised at
+/// all (in the rows' units: 0.5 m of distance, 0.5 m/s of speed margin). An RTI step moves the
+/// iterate far less; a full SQP solve linearises again at every iteration.
+pub const ROW_FAR: f64 = 0.5;
+
 /// The horizon from which [`QpMethod::Auto`] uses the Riccati recursion.
 pub const AUTO_RICCATI_FROM_N: usize = 8;
 
@@ -901,7 +906,13 @@ where
             let u = if k < n { &v.u[k] } else { &v.u[n - 1] };
             for i in 0..nc {
                 let j = k * nc + i;
-                if !self.constraints.active(i, k) {
+                // Rows that do not apply, and rows so far inside (below -ROW_FAR) that one SQP
+                // step cannot reach them, are not linearised (a plain evaluation first).
+                let far = || {
+                    let h = self.constraints.eval::<T>(i, k, t, &v.x[k], u);
+                    h.is_finite() && h < -T::of(ROW_FAR)
+                };
+                if !self.constraints.active(i, k) || far() {
                     r.on[j] = T::ZERO;
                     r.h[j] = T::ZERO;
                     r.rx[j] = [T::ZERO; NX];
