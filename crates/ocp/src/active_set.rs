@@ -74,6 +74,38 @@ enum Con {
     Lower(u32),
 }
 
+/// The active set of a solve, kept to start the next one from (the constraints of consecutive
+/// RTI steps are nearly the same): row and bound constraints, in the order they were added.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct WarmSet {
+    ids: [Con; MAX_ACTIVE],
+    n: usize,
+}
+
+impl Default for WarmSet {
+    fn default() -> Self {
+        Self {
+            ids: [Con::Slack(0); MAX_ACTIVE],
+            n: 0,
+        }
+    }
+}
+
+impl WarmSet {
+    /// Forgets the active set.
+    pub fn clear(&mut self) {
+        self.n = 0;
+    }
+    /// How many constraints it holds.
+    pub fn len(&self) -> usize {
+        self.n
+    }
+    /// Whether it holds none.
+    pub fn is_empty(&self) -> bool {
+        self.n == 0
+    }
+}
+
 /// The soft rows: constants, weights and which rows take part (1) or not (0).
 #[derive(Clone, Copy, Debug)]
 pub struct Rows<'a, T> {
@@ -212,6 +244,7 @@ pub fn solve_soft_active_set<T: Real, K: KktSystem<T>>(
     sig: &mut [T],
     buf: &mut [T],
     tol: T,
+    warm: &mut WarmSet,
 ) -> Result<ActiveSetInfo<T>, ActiveSetError> {
     let n = sys.dim();
     let m = rows.c.len();
@@ -264,12 +297,34 @@ pub fn solve_soft_active_set<T: Real, K: KktSystem<T>>(
     }
     let mut steps = 0usize;
     sys.rows_mul(z, wk.gx);
+    // The last solve's constraints are tried first, in their order, each one while violated.
+    let prev = *warm;
+    let mut next_warm = 0usize;
+    let valid = |c: Con| match c {
+        Con::Row(j) | Con::Slack(j) => (j as usize) < m && on(j as usize),
+        Con::Upper(i) | Con::Lower(i) => (i as usize) < n,
+    };
     loop {
-        // The most violated inactive constraint.
-        let mut best = (T::ZERO, None::<Con>);
         let is_active = |c: Con, flags: &[T]| flags[slot(c)] != T::ZERO;
+        let mut warm_p = None;
+        while next_warm < prev.n {
+            let c = prev.ids[next_warm];
+            next_warm += 1;
+            if valid(c)
+                && !is_active(c, wk.flags)
+                && violation(c, z, wk.gx, wk.xs, rows, lb, ub) > tol
+            {
+                warm_p = Some(c);
+                break;
+            }
+        }
+        // Else the most violated inactive constraint.
+        let mut best = (T::ZERO, None::<Con>);
+        if let Some(c) = warm_p {
+            best = (T::INFINITY, Some(c));
+        }
         for j in 0..m {
-            if !on(j) {
+            if !on(j) || warm_p.is_some() {
                 continue;
             }
             let v = rows.c[j] + wk.gx[j] - wk.xs[j];
@@ -282,6 +337,9 @@ pub fn solve_soft_active_set<T: Real, K: KktSystem<T>>(
             }
         }
         for i in 0..n {
+            if warm_p.is_some() {
+                break;
+            }
             let v = z[i] - ub[i];
             if v > best.0 && !is_active(Con::Upper(i as u32), wk.flags) {
                 best = (v, Some(Con::Upper(i as u32)));
@@ -436,6 +494,14 @@ pub fn solve_soft_active_set<T: Real, K: KktSystem<T>>(
                     return Err(ActiveSetError::Degenerate);
                 }
             }
+        }
+    }
+    // Keep the row and bound constraints for the next solve.
+    warm.n = 0;
+    for &c in &act[..q] {
+        if !matches!(c, Con::Slack(_)) {
+            warm.ids[warm.n] = c;
+            warm.n += 1;
         }
     }
     let mut slack_max = T::ZERO;

@@ -15,7 +15,7 @@
 //! which is then exact; the interior-point method otherwise), expands the state steps and
 //! updates the iterate.
 
-use crate::active_set::{ActiveSetError, Rows, active_set_len, solve_soft_active_set};
+use crate::active_set::{ActiveSetError, Rows, WarmSet, active_set_len, solve_soft_active_set};
 use crate::condensing::condense_hessian;
 use crate::constraints::{NoConstraints, PathConstraints, linearize_row};
 use crate::integrator::Integrator;
@@ -410,6 +410,8 @@ where
     /// the last reason.
     fallbacks: usize,
     last_fallback: Option<ActiveSetError>,
+    /// The last constrained QP's active set (the next one starts from it).
+    warm_set: WarmSet,
     model: M,
     integrator: I,
     param: M::Param,
@@ -522,6 +524,7 @@ where
             rows_active: false,
             fallbacks: 0,
             last_fallback: None,
+            warm_set: WarmSet::default(),
             model,
             integrator,
             param,
@@ -1205,6 +1208,7 @@ where
                             sig,
                             rv.aset,
                             self.settings.qp.tol,
+                            &mut self.warm_set,
                         )
                     };
                     if let Err(e) = r {

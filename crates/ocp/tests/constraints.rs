@@ -2,7 +2,7 @@
 //! analytic solutions and an independent optimality test, the two QP paths against each other,
 //! and infeasible constraint sets.
 
-use nanompc_ocp::active_set::{Rows, active_set_len, solve_soft_active_set};
+use nanompc_ocp::active_set::{Rows, WarmSet, active_set_len, solve_soft_active_set};
 use nanompc_ocp::constraints::{PathConstraints, linearize_row};
 use nanompc_ocp::linalg::cholesky_packed;
 use nanompc_ocp::linalg::packed_len;
@@ -491,9 +491,29 @@ fn dual_active_set_equals_the_interior_point() {
             l2: &l2,
             on: &on,
         };
-        let r = solve_soft_active_set(&mut sys, &lb, &ub, rows, &mut z, &mut sig, &mut buf, 1e-10);
+        let mut warm = WarmSet::default();
+        let r = solve_soft_active_set(
+            &mut sys, &lb, &ub, rows, &mut z, &mut sig, &mut buf, 1e-10, &mut warm,
+        );
         let a = r.unwrap_or_else(|e| panic!("trial {trial}: {e:?}"));
         solved += 1;
+        // Started again from the active set it found: the same solution, in no more steps.
+        let mut z2: Vec<f64> = g.iter().map(|v| -v).collect();
+        sys.solve(&mut z2);
+        let mut sig2 = vec![0.0; m];
+        let b = solve_soft_active_set(
+            &mut sys, &lb, &ub, rows, &mut z2, &mut sig2, &mut buf, 1e-10, &mut warm,
+        )
+        .unwrap_or_else(|e| panic!("trial {trial} warm: {e:?}"));
+        assert!(
+            b.steps <= a.steps,
+            "trial {trial}: {} > {}",
+            b.steps,
+            a.steps
+        );
+        for i in 0..n {
+            assert!((z2[i] - z[i]).abs() < 1e-9, "trial {trial}: warm z{i}");
+        }
         for i in 0..n {
             assert!(z[i] >= lb[i] - 1e-9 && z[i] <= ub[i] + 1e-9);
         }
