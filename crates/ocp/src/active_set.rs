@@ -30,7 +30,7 @@ pub const MAX_STEPS: usize = 200;
 
 /// Scratch the method needs for `n` variables and `m` rows, in `T`s.
 pub const fn active_set_len(n: usize, m: usize) -> usize {
-    MAX_ACTIVE * n + 2 * MAX_ACTIVE * MAX_ACTIVE + MAX_ACTIVE + 4 * n + 8 * m
+    MAX_ACTIVE * (n + m) + 2 * MAX_ACTIVE * MAX_ACTIVE + MAX_ACTIVE + 4 * n + 8 * m
 }
 
 /// Why the method gave up.
@@ -121,6 +121,8 @@ pub struct Rows<'a, T> {
 
 struct Work<'a, T> {
     w: &'a mut [T],
+    /// `G` times the input part of each active column (zero for slack bounds).
+    gw: &'a mut [T],
     s: &'a mut [T],
     l: &'a mut [T],
     u: &'a mut [T],
@@ -141,6 +143,7 @@ fn carve<T>(n: usize, m: usize, buf: &mut [T]) -> Option<Work<'_, T>> {
         return None;
     }
     let (w, r) = buf.split_at_mut(MAX_ACTIVE * n);
+    let (gw, r) = r.split_at_mut(MAX_ACTIVE * m);
     let (s, r) = r.split_at_mut(MAX_ACTIVE * MAX_ACTIVE);
     let (l, r) = r.split_at_mut(MAX_ACTIVE * MAX_ACTIVE);
     let (u, r) = r.split_at_mut(MAX_ACTIVE);
@@ -155,6 +158,7 @@ fn carve<T>(n: usize, m: usize, buf: &mut [T]) -> Option<Work<'_, T>> {
     let (flags, _) = r.split_at_mut(2 * m + 2 * n);
     Some(Work {
         w,
+        gw,
         s,
         l,
         u,
@@ -376,7 +380,11 @@ pub fn solve_soft_active_set<T: Real, K: KktSystem<T>>(
                 sys.solve(wk.vz);
             }
         }
-        sys.rows_mul(wk.vz, wk.gv);
+        if matches!(p, Con::Slack(_)) {
+            wk.gv.iter_mut().for_each(|x| *x = T::ZERO);
+        } else {
+            sys.rows_of_last_solve(wk.vz, wk.gv);
+        }
         let mut up = T::ZERO;
         loop {
             steps += 1;
@@ -443,8 +451,22 @@ pub fn solve_soft_active_set<T: Real, K: KktSystem<T>>(
                 for j in 0..m {
                     wk.xs[j] -= t * wk.ds[j];
                 }
-                // G z afresh (the violations of the next steps).
-                sys.rows_mul(z, wk.gx);
+                // G z follows by linearity: G d = G v - sum_a r_a G W_a.
+                for j in 0..m {
+                    wk.e[j] = wk.gv[j];
+                }
+                for a in 0..q {
+                    if r[a] == T::ZERO || matches!(act[a], Con::Slack(_)) {
+                        continue;
+                    }
+                    let col = &wk.gw[a * m..(a + 1) * m];
+                    for j in 0..m {
+                        wk.e[j] -= r[a] * col[j];
+                    }
+                }
+                for j in 0..m {
+                    wk.gx[j] -= t * wk.e[j];
+                }
             }
             for a in 0..q {
                 wk.u[a] -= t * r[a];
@@ -465,6 +487,7 @@ pub fn solve_soft_active_set<T: Real, K: KktSystem<T>>(
                 wk.flags[slot(p)] = T::ONE;
                 wk.u[q] = up;
                 wk.w[q * n..(q + 1) * n].copy_from_slice(&wk.vz[..n]);
+                wk.gw[q * m..(q + 1) * m].copy_from_slice(&wk.gv[..m]);
                 q += 1;
                 // Append the new row of the Cholesky factor (O(q^2)).
                 if !chol_append(q, wk.s, wk.l) {
@@ -478,6 +501,7 @@ pub fn solve_soft_active_set<T: Real, K: KktSystem<T>>(
                 act[a] = act[a + 1];
                 wk.u[a] = wk.u[a + 1];
                 wk.w.copy_within((a + 1) * n..(a + 2) * n, a * n);
+                wk.gw.copy_within((a + 1) * m..(a + 2) * m, a * m);
                 for b in 0..q {
                     wk.s[a * MAX_ACTIVE + b] = wk.s[(a + 1) * MAX_ACTIVE + b];
                 }

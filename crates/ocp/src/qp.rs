@@ -143,6 +143,11 @@ pub trait KktSystem<T: Real> {
     fn rows_tmul_add(&mut self, v: &[T], out: &mut [T]) {
         let _ = (v, out);
     }
+    /// `out = G z` for the `z` the last [`KktSystem::solve`] returned (nothing else may have
+    /// run on the system since); a Riccati system reuses that solve's state steps.
+    fn rows_of_last_solve(&mut self, z: &[T], out: &mut [T]) {
+        self.rows_mul(z, out);
+    }
 }
 
 /// A dense QP: packed `H`, gradient `g`, and a packed factor buffer.

@@ -307,9 +307,14 @@ impl<T: Real, const NX: usize, const NU: usize> KktSystem<T> for RiccatiKkt<'_, 
             }
             pv = np;
         }
-        // Forward: du_k = -L'^{-1} (Y_k dx_k + v_k), dx_{k+1} = A dx_k + B du_k.
+        // Forward: du_k = -L'^{-1} (Y_k dx_k + v_k), dx_{k+1} = A dx_k + B du_k. With rows the
+        // state steps are kept (`rows_of_last_solve`).
+        let keep = self.nc > 0 && !self.row_x.is_empty();
         let mut dx = [T::ZERO; NX];
         for k in 0..n {
+            if keep {
+                self.dx[k] = dx;
+            }
             let y = &self.y[k];
             let mut w = self.v[k];
             for j in 0..NU {
@@ -337,6 +342,35 @@ impl<T: Real, const NX: usize, const NU: usize> KktSystem<T> for RiccatiKkt<'_, 
                 next[i] = acc;
             }
             dx = next;
+        }
+        if keep {
+            self.dx[n] = dx;
+        }
+    }
+
+    fn rows_of_last_solve(&mut self, z: &[T], out: &mut [T]) {
+        let (n, nc) = (self.n(), self.nc);
+        if nc == 0 || self.row_x.is_empty() {
+            return;
+        }
+        for k in 0..=n {
+            let dx = self.dx[k];
+            for j in k * nc..(k + 1) * nc {
+                if !self.row_on.is_empty() && self.row_on[j] == T::ZERO {
+                    out[j] = T::ZERO;
+                    continue;
+                }
+                let mut acc = T::ZERO;
+                for i in 0..NX {
+                    acc += self.row_x[j][i] * dx[i];
+                }
+                if k < n {
+                    for i in 0..NU {
+                        acc += self.row_u[j][i] * z[k * NU + i];
+                    }
+                }
+                out[j] = acc;
+            }
         }
     }
 }

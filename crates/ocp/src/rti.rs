@@ -1148,7 +1148,8 @@ where
         // inside (below -ROW_SCREEN) are left out of it and checked after the solve.
         let mut rows_violated = false;
         if nc > 0 {
-            system!(&*rv.on).rows_mul(w.z, rv.val);
+            // The unconstrained solve just ran: its state steps give the rows.
+            system!(&*rv.on).rows_of_last_solve(w.z, rv.val);
             for j in 0..m {
                 let on = rv.on[j] != T::ZERO;
                 let val = rv.c[j] + rv.val[j];
@@ -1405,6 +1406,12 @@ impl<T: Real, const NX: usize, const NU: usize> KktSystem<T> for AnyKkt<'_, T, N
         match self {
             AnyKkt::Dense(k) => k.rows_tmul_add(v, out),
             AnyKkt::Riccati(k) => k.rows_tmul_add(v, out),
+        }
+    }
+    fn rows_of_last_solve(&mut self, z: &[T], out: &mut [T]) {
+        match self {
+            AnyKkt::Dense(k) => k.rows_of_last_solve(z, out),
+            AnyKkt::Riccati(k) => k.rows_of_last_solve(z, out),
         }
     }
 }

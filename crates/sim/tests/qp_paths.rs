@@ -190,6 +190,16 @@ fn riccati_operations_equal_the_dense_condensed_ones() {
     cholesky_solve_packed(nv, &l, &mut xd);
     let mut xr = z.clone();
     ric.solve(&mut xr);
+    // The rows of the solve's own state steps equal G x by a fresh sweep.
+    let (mut g_last, mut g_sweep) = (vec![0.0; m], vec![0.0; m]);
+    ric.rows_of_last_solve(&xr, &mut g_last);
+    ric.rows_mul(&xr, &mut g_sweep);
+    for j in 0..m {
+        assert!(
+            (g_last[j] - g_sweep[j]).abs() <= 1e-12 * (1.0 + g_sweep[j].abs()),
+            "row {j}"
+        );
+    }
     let scale = xd.iter().fold(1.0f64, |m, v| m.max(v.abs()));
     for i in 0..nv {
         assert!(
