@@ -56,7 +56,8 @@ pub struct BenchArgs {
     pub out: Option<PathBuf>,
     /// Instead: what the soft path constraints cost. Flies pillar, crossing and corridor on the
     /// realistic plant with the keep-out rows (multi-ranger deck and tracker) and again without
-    /// any rows, and compares the times per step (--horizon and --qp are not used).
+    /// any rows, --reps times each (a step's time: the least of its repetitions), and compares
+    /// the times per step (--horizon and --qp are not used).
     #[arg(long)]
     pub obstacles: bool,
 }
@@ -117,8 +118,14 @@ fn cmd_bench_obstacles(a: &BenchArgs, ctx: &mut Ctx<'_>) -> Result<(), CliError>
     let mut out = Vec::new();
     for name in nanompc_sim::scenario::OBSTACLE_NAMES {
         out.push(
-            constraint_cost(name, &set, &pc, crate::outputs::DEFAULT_SEED)
-                .map_err(|e| CliError::msg(format!("{name}: {e}")))?,
+            constraint_cost(
+                name,
+                &set,
+                &pc,
+                crate::outputs::DEFAULT_SEED,
+                a.reps as usize,
+            )
+            .map_err(|e| CliError::msg(format!("{name}: {e}")))?,
         );
     }
     if a.json {
@@ -128,8 +135,8 @@ fn cmd_bench_obstacles(a: &BenchArgs, ctx: &mut Ctx<'_>) -> Result<(), CliError>
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "path-constraint cost: realistic plant, NMPC N = {} over {} s at 100 Hz, times per RTI step in us",
-        set.nmpc.horizon, set.nmpc.tf_s
+        "path-constraint cost: realistic plant, NMPC N = {} over {} s at 100 Hz, times per RTI step in us (each the least of {} repetitions)",
+        set.nmpc.horizon, set.nmpc.tf_s, a.reps
     );
     let _ = writeln!(
         s,

@@ -916,10 +916,9 @@ where
                     h.is_finite() && h < -T::of(ROW_FAR)
                 };
                 if !self.constraints.active(i, k) || far() {
+                    // Every consumer of C, D skips rows that are off.
                     r.on[j] = T::ZERO;
                     r.h[j] = T::ZERO;
-                    r.rx[j] = [T::ZERO; NX];
-                    r.ru[j] = [T::ZERO; NU];
                     continue;
                 }
                 let (h, cx, mut cu) = linearize_row(&self.constraints, i, k, t, &v.x[k], u);
@@ -1170,11 +1169,6 @@ where
                 for i in 0..nv {
                     r = r.max(w.rd[i].abs());
                 }
-            }
-            if nc > 0 {
-                let rw = SoftRows::from_slice(m, rv.c, rv.l1, rv.l2, rv.on, &mut *rv.soft)?;
-                rw.sig.iter_mut().for_each(|x| *x = T::ZERO);
-                rw.mu.iter_mut().for_each(|x| *x = T::ZERO);
             }
             (Status::Converged, 0, r, T::ZERO)
         } else {

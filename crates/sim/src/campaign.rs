@@ -916,11 +916,15 @@ pub struct ConstraintCost {
 }
 
 /// Measures [`ConstraintCost`] for the obstacle scenario `name` (from the ground, as `sim`).
+/// Each flight is repeated `reps` times (the closed loop is deterministic, so the steps are the
+/// same) and each step's time is the smallest of its repetitions: preemptions on a shared
+/// machine drop out.
 pub fn constraint_cost(
     name: &str,
     set: &ControllerSet,
     plant_cfg: &PlantConfig,
     seed: u64,
+    reps: usize,
 ) -> Result<ConstraintCost, CampaignError> {
     let sc = scenario(name)?;
     if sc.world.is_none() {
@@ -929,12 +933,22 @@ pub fn constraint_cost(
             crate::scenario::OBSTACLE_NAMES.join(", ")
         )));
     }
-    let with = run_one_with(ControllerKind::Nmpc, set, &sc, plant_cfg, seed)?;
     let mut bare = scenario(name)?;
     bare.world = None;
     let mut plain = set.clone();
     plain.nmpc.constraints = None;
-    let without = run_one_with(ControllerKind::Nmpc, &plain, &bare, plant_cfg, seed)?;
+    let fly_min = |set: &ControllerSet, sc: &Scenario| -> Result<RunOutcome, CampaignError> {
+        let mut best = run_one_with(ControllerKind::Nmpc, set, sc, plant_cfg, seed)?;
+        for _ in 1..reps.max(1) {
+            let o = run_one_with(ControllerKind::Nmpc, set, sc, plant_cfg, seed)?;
+            for (b, r) in best.result.rows.iter_mut().zip(&o.result.rows) {
+                b.stats.solve_us = b.stats.solve_us.min(r.stats.solve_us);
+            }
+        }
+        Ok(best)
+    };
+    let with = fly_min(set, &sc)?;
+    let without = fly_min(&plain, &bare)?;
     let times = |o: &RunOutcome, only_active: bool| -> Vec<f64> {
         o.result
             .rows
