@@ -222,7 +222,12 @@ pub const fn buffer_len_constrained(
 /// forward sensitivity `d dx_k / d du`.
 const fn rows_len(nx: usize, nu: usize, n: usize, method: QpMethod, nc: usize) -> usize {
     if nc == 0 {
-        return 0;
+        // Without rows: the active-set scratch for the bound-constrained QPs (feature).
+        return if cfg!(feature = "active-set") {
+            active_set_len(n * nu, 0)
+        } else {
+            0
+        };
     }
     let m = (n + 1) * nc;
     let nv = n * nu;
@@ -309,7 +314,12 @@ fn row_views<T, const NX: usize, const NU: usize>(
     let qp_on = take(&mut r, m);
     let val = take(&mut r, m);
     let soft = take(&mut r, soft_rows_len(m));
-    let aset = take(&mut r, if nc > 0 { active_set_len(nv, m) } else { 0 });
+    let aset_len = if nc > 0 || cfg!(feature = "active-set") {
+        active_set_len(nv, m)
+    } else {
+        0
+    };
+    let aset = take(&mut r, aset_len);
     let dense = nc > 0 && method != QpMethod::Riccati;
     let g_dense = take(&mut r, if dense { m * nv } else { 0 });
     let hw = take(&mut r, if dense { packed_len(nv) } else { 0 });
@@ -1179,7 +1189,7 @@ where
             let mut factor_of_h = true;
             loop {
                 attempt += 1;
-                if nc > 0 && factor_of_h {
+                if (nc > 0 || cfg!(feature = "active-set")) && factor_of_h {
                     // Dual active set on the factor of H, from the unconstrained minimiser.
                     for i in 0..nv {
                         w.z[i] = -v.g[i];
