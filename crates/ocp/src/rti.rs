@@ -118,6 +118,11 @@ pub struct SolverSettings<T> {
     /// (one Hessian-vector product); otherwise `qp_kkt` is reported as 0 for those steps, which
     /// is exact up to the rounding of the factorisation.
     pub check_unconstrained_kkt: bool,
+    /// QPs with input bounds only: solve them with the dual active-set method on the prepared
+    /// factor (`true`, the default; needs the cargo feature `active-set`, without which this is
+    /// ignored) or with the interior point (`false`). QPs with path constraints always try the
+    /// active-set method first.
+    pub active_set_bounds: bool,
 }
 
 impl<T: Real> Default for SolverSettings<T> {
@@ -129,6 +134,7 @@ impl<T: Real> Default for SolverSettings<T> {
             warm_start: WarmStart::Keep,
             qp_method: QpMethod::Auto,
             check_unconstrained_kkt: false,
+            active_set_bounds: true,
         }
     }
 }
@@ -1189,7 +1195,9 @@ where
             let mut factor_of_h = true;
             loop {
                 attempt += 1;
-                if (nc > 0 || cfg!(feature = "active-set")) && factor_of_h {
+                let bounds_by_active_set =
+                    cfg!(feature = "active-set") && self.settings.active_set_bounds;
+                if (nc > 0 || bounds_by_active_set) && factor_of_h {
                     // Dual active set on the factor of H, from the unconstrained minimiser.
                     for i in 0..nv {
                         w.z[i] = -v.g[i];

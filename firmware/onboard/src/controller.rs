@@ -50,6 +50,9 @@ impl<B: AsMut<[f32]> + AsRef<[f32]>> OnboardNmpc<B> {
                 ..IpmSettings::default()
             },
             qp_method: cfg.qp_method,
+            // The targets are built without the active-set feature; the host's check run of the
+            // same controller must solve the same way (bit-identical results).
+            active_set_bounds: false,
             ..SolverSettings::default()
         };
         let integrator = RateErk::with_stages(4, cfg.rk_steps).ok_or(Error::InvalidSettings(
