@@ -91,21 +91,6 @@ impl Default for WarmSet {
     }
 }
 
-impl WarmSet {
-    /// Forgets the active set.
-    pub fn clear(&mut self) {
-        self.n = 0;
-    }
-    /// How many constraints it holds.
-    pub fn len(&self) -> usize {
-        self.n
-    }
-    /// Whether it holds none.
-    pub fn is_empty(&self) -> bool {
-        self.n == 0
-    }
-}
-
 /// The soft rows: constants, weights and which rows take part (1) or not (0).
 #[derive(Clone, Copy, Debug)]
 pub struct Rows<'a, T> {

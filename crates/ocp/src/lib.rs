@@ -7,7 +7,11 @@
 //! - [`model`]: the model trait, `x' = f(x, u, p)` with const dimensions `NX`, `NU`;
 //! - [`integrator`]: explicit Runge-Kutta by Butcher tableau, with exact sensitivities;
 //! - [`ocp`]: horizon, linear least-squares cost on `y = [x; u]`, input bounds;
-//! - [`qp`]: a dense primal-dual interior-point method for box-constrained QPs (Cholesky);
+//! - [`constraints`]: soft nonlinear path constraints `h(x, u) <= 0`, linearised with dual
+//!   numbers;
+//! - [`qp`]: a primal-dual interior-point method for QPs with bounds and soft general rows;
+//! - [`active_set`]: a dual active-set method on the prepared factor, tried first when the
+//!   unconstrained step leaves the bounds or breaks a path constraint;
 //! - [`condensing`], [`riccati`]: the two QP paths (full condensing with a dense factorisation,
 //!   and a Riccati recursion linear in the horizon), chosen by horizon or by setting;
 //! - [`rti`]: the `prepare` / `feedback` phases and full SQP;

@@ -196,22 +196,7 @@ impl<T: Real, const NX: usize, const NU: usize> KktSystem<T> for RiccatiKkt<'_, 
         }
         let mut dx = [T::ZERO; NX];
         for k in 0..=n {
-            for j in k * nc..(k + 1) * nc {
-                if !self.row_on.is_empty() && self.row_on[j] == T::ZERO {
-                    out[j] = T::ZERO;
-                    continue;
-                }
-                let mut acc = T::ZERO;
-                for i in 0..NX {
-                    acc += self.row_x[j][i] * dx[i];
-                }
-                if k < n {
-                    for i in 0..NU {
-                        acc += self.row_u[j][i] * z[k * NU + i];
-                    }
-                }
-                out[j] = acc;
-            }
+            self.stage_rows(k, &dx, z, out);
             if k < n {
                 let (a, b) = (&self.a[k], &self.b[k]);
                 let mut next = [T::ZERO; NX];
@@ -355,27 +340,35 @@ impl<T: Real, const NX: usize, const NU: usize> KktSystem<T> for RiccatiKkt<'_, 
         }
         for k in 0..=n {
             let dx = self.dx[k];
-            for j in k * nc..(k + 1) * nc {
-                if !self.row_on.is_empty() && self.row_on[j] == T::ZERO {
-                    out[j] = T::ZERO;
-                    continue;
-                }
-                let mut acc = T::ZERO;
-                for i in 0..NX {
-                    acc += self.row_x[j][i] * dx[i];
-                }
-                if k < n {
-                    for i in 0..NU {
-                        acc += self.row_u[j][i] * z[k * NU + i];
-                    }
-                }
-                out[j] = acc;
-            }
+            self.stage_rows(k, &dx, z, out);
         }
     }
 }
 
 impl<T: Real, const NX: usize, const NU: usize> RiccatiKkt<'_, T, NX, NU> {
+    /// The rows of stage `k` for the state step `dx_k` and the input steps `z` (rows out of the
+    /// mask give 0).
+    #[inline(always)]
+    fn stage_rows(&self, k: usize, dx: &[T; NX], z: &[T], out: &mut [T]) {
+        let (n, nc) = (self.n(), self.nc);
+        for j in k * nc..(k + 1) * nc {
+            if !self.row_on.is_empty() && self.row_on[j] == T::ZERO {
+                out[j] = T::ZERO;
+                continue;
+            }
+            let mut acc = T::ZERO;
+            for i in 0..NX {
+                acc += self.row_x[j][i] * dx[i];
+            }
+            if k < n {
+                for i in 0..NU {
+                    acc += self.row_u[j][i] * z[k * NU + i];
+                }
+            }
+            out[j] = acc;
+        }
+    }
+
     /// The backward recursion for `H + diag(d) + G' diag(w) G` (`ROWS = false`: `H + diag(d)`,
     /// with the row terms compiled out).
     fn factor_impl<const ROWS: bool>(&mut self, d: &[T], w: &[T]) -> bool {

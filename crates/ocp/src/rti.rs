@@ -420,8 +420,6 @@ where
     nc: usize,
     /// `|du|_inf` of the last QP step of a full SQP solve (its stopping test with constraints).
     last_step: T,
-    /// The last QP's unconstrained step violated a path constraint.
-    rows_active: bool,
     /// QPs the dual active-set method gave up on (solved by the interior point instead), and
     /// the last reason.
     fallbacks: usize,
@@ -537,7 +535,6 @@ where
             constraints,
             nc,
             last_step: T::INFINITY,
-            rows_active: false,
             fallbacks: 0,
             last_fallback: None,
             warm_set: WarmSet::default(),
@@ -754,7 +751,7 @@ where
         self.prepared = false;
         let r = self.gradient(x0).and_then(|_| self.qp_step(x0, true));
         match r {
-            Ok((status, it, qp_kkt, slack_max)) => {
+            Ok((status, it, qp_kkt, slack_max, constraints_active)) => {
                 self.fresh_solution = true;
                 Ok(SolveInfo {
                     status,
@@ -763,7 +760,7 @@ where
                     qp_kkt,
                     kkt: T::of(f64::NAN),
                     slack_max,
-                    constraints_active: self.rows_active,
+                    constraints_active,
                 })
             }
             Err(e) => {
@@ -784,6 +781,7 @@ where
         let mut qp_kkt = T::ZERO;
         let mut slack_max = T::ZERO;
         let mut qp_status = Status::Converged;
+        let mut constraints_active = false;
         self.last_step = T::INFINITY;
         for it in 0..=self.settings.sqp_max_iter {
             let kkt = match self.linearize().and_then(|_| self.gradient(x0)) {
@@ -811,15 +809,16 @@ where
                     qp_kkt,
                     kkt,
                     slack_max,
-                    constraints_active: self.rows_active,
+                    constraints_active,
                 });
             }
             match self.qp_step(x0, true) {
-                Ok((st, qi, k, sm)) => {
+                Ok((st, qi, k, sm, active)) => {
                     qp_iterations += qi;
                     qp_kkt = k;
                     slack_max = sm;
                     qp_status = st;
+                    constraints_active = active;
                 }
                 Err(e) => {
                     self.fail_reset(x0, e);
@@ -1117,8 +1116,9 @@ where
     }
 
     /// Solves the QP (factor of H ready from the preparation phase), expands the step and
-    /// updates the iterate; sets the command. Returns (status, qp iterations, qp kkt, slack max).
-    fn qp_step(&mut self, x0: &[T; NX], _rti: bool) -> Result<(Status, usize, T, T), Error> {
+    /// updates the iterate; sets the command. Returns (status, qp iterations, qp kkt, slack max,
+    /// whether the unconstrained step violated a path constraint).
+    fn qp_step(&mut self, x0: &[T; NX], _rti: bool) -> Result<(Status, usize, T, T, bool), Error> {
         let n = self.ocp.n;
         let nv = n * NU;
         let nc = self.nc;
@@ -1193,103 +1193,83 @@ where
             // The factor of H from the preparation phase is intact until the interior point
             // runs (it factorises H + D + G' W G over it).
             let mut factor_of_h = true;
+            let bounds_by_active_set =
+                cfg!(feature = "active-set") && self.settings.active_set_bounds;
             loop {
                 attempt += 1;
-                let bounds_by_active_set =
-                    cfg!(feature = "active-set") && self.settings.active_set_bounds;
+                // One solve: (solved to tolerance, QP KKT residual, largest slack).
+                let mut outcome = None;
                 if (nc > 0 || bounds_by_active_set) && factor_of_h {
                     // Dual active set on the factor of H, from the unconstrained minimiser.
                     for i in 0..nv {
                         w.z[i] = -v.g[i];
                     }
-                    let r = {
-                        let mut sys = system!(&*rv.qp_on);
-                        sys.solve(w.z);
-                        let rows = Rows {
-                            c: rv.c,
-                            l1: rv.l1,
-                            l2: rv.l2,
-                            on: rv.qp_on,
-                        };
-                        let sig = &mut rv.soft[2 * m..3 * m];
-                        solve_soft_active_set(
-                            &mut sys,
-                            v.lb,
-                            v.ub,
-                            rows,
-                            w.z,
-                            sig,
-                            rv.aset,
-                            self.settings.qp.tol,
-                            &mut self.warm_set,
-                        )
-                    };
-                    if let Err(e) = r {
-                        self.fallbacks += 1;
-                        self.last_fallback = Some(e);
-                    }
-                    if let Ok(info) = r {
-                        iterations += info.steps;
-                        let again = nc > 0 && attempt < 3 && {
-                            system!(&*rv.on).rows_mul(w.z, rv.val);
-                            let mut again = false;
-                            for j in 0..m {
-                                if rv.on[j] != T::ZERO
-                                    && rv.qp_on[j] == T::ZERO
-                                    && rv.c[j] + rv.val[j] > T::ZERO
-                                {
-                                    rv.qp_on[j] = T::ONE;
-                                    again = true;
-                                }
-                            }
-                            again
-                        };
-                        if again {
-                            if attempt == 2 {
-                                rv.qp_on.copy_from_slice(rv.on);
-                            }
-                            continue;
-                        }
-                        let st = if info.slack_max > T::of(100.0) * self.settings.qp.tol {
-                            Status::Softened
-                        } else {
-                            Status::Converged
-                        };
-                        break (st, iterations, T::ZERO, info.slack_max);
-                    }
-                    // Fall back to the interior point (from the unconstrained minimiser).
-                    for i in 0..nv {
-                        w.z[i] = -v.g[i];
-                    }
-                    system!(&[]).solve(w.z);
-                }
-                factor_of_h = false;
-                let info = {
                     let mut sys = system!(&*rv.qp_on);
-                    let mut rows = if nc > 0 {
-                        Some(SoftRows::from_slice(
-                            m,
-                            rv.c,
-                            rv.l1,
-                            rv.l2,
-                            &*rv.qp_on,
-                            &mut *rv.soft,
-                        )?)
-                    } else {
-                        None
+                    sys.solve(w.z);
+                    let rows = Rows {
+                        c: rv.c,
+                        l1: rv.l1,
+                        l2: rv.l2,
+                        on: rv.qp_on,
                     };
-                    solve_ipm(
+                    let r = solve_soft_active_set(
                         &mut sys,
                         v.lb,
                         v.ub,
-                        rows.as_mut(),
-                        T::ONE + g_max,
-                        &mut w,
-                        &self.settings.qp,
-                        true,
-                    )?
+                        rows,
+                        w.z,
+                        &mut rv.soft[2 * m..3 * m],
+                        rv.aset,
+                        self.settings.qp.tol,
+                        &mut self.warm_set,
+                    );
+                    match r {
+                        Ok(info) => {
+                            iterations += info.steps;
+                            outcome = Some((true, T::ZERO, info.slack_max));
+                        }
+                        Err(e) => {
+                            // Fall back to the interior point, from the unconstrained minimiser.
+                            self.fallbacks += 1;
+                            self.last_fallback = Some(e);
+                            for i in 0..nv {
+                                w.z[i] = -v.g[i];
+                            }
+                            sys.solve(w.z);
+                        }
+                    }
+                }
+                let (solved, kkt, slack_max) = match outcome {
+                    Some(o) => o,
+                    None => {
+                        factor_of_h = false;
+                        let mut sys = system!(&*rv.qp_on);
+                        let mut rows = if nc > 0 {
+                            Some(SoftRows::from_slice(
+                                m,
+                                rv.c,
+                                rv.l1,
+                                rv.l2,
+                                &*rv.qp_on,
+                                &mut *rv.soft,
+                            )?)
+                        } else {
+                            None
+                        };
+                        let info = solve_ipm(
+                            &mut sys,
+                            v.lb,
+                            v.ub,
+                            rows.as_mut(),
+                            T::ONE + g_max,
+                            &mut w,
+                            &self.settings.qp,
+                            true,
+                        )?;
+                        iterations += info.iterations;
+                        (info.status == QpStatus::Solved, info.kkt, info.slack_max)
+                    }
                 };
-                iterations += info.iterations;
                 // A row left out but violated by the solution joins the QP, which is solved
                 // again (at most twice more; then every row is in).
                 let mut again = false;
@@ -1309,18 +1289,17 @@ where
                     }
                 }
                 if !again {
-                    let st = if info.status != QpStatus::Solved {
+                    let st = if !solved {
                         Status::QpNotConverged
-                    } else if info.slack_max > T::of(100.0) * self.settings.qp.tol {
+                    } else if slack_max > T::of(100.0) * self.settings.qp.tol {
                         Status::Softened
                     } else {
                         Status::Converged
                     };
-                    break (st, iterations, info.kkt, info.slack_max);
+                    break (st, iterations, kkt, slack_max);
                 }
             }
         };
-        self.rows_active = rows_violated;
         // Expand and update.
         let mut ok = true;
         let du = &w.z[..nv];
@@ -1355,7 +1334,7 @@ where
         }
         self.last_step = step;
         self.u0 = v.u[0];
-        Ok((status, iterations, kkt, slack_max))
+        Ok((status, iterations, kkt, slack_max, rows_violated))
     }
 }
 

@@ -30,10 +30,12 @@ fn obstacle_scenarios_are_flown_without_contact() {
         assert!(d > min_clear, "{name}: min clearance {d} m");
         assert_eq!(m.failures, 0, "{name}");
         assert_eq!(m.qp_not_converged, 0, "{name}");
-        // The flight completes (every control step of the run) and the constraints did work.
+        // The flight completes: every control step of the scenario (no early halt).
+        let sc = scenario(name).unwrap();
         assert_eq!(
-            m.steps as f64,
-            (o.result.rows.last().unwrap().t / 0.01).round() + 1.0
+            m.steps,
+            nanompc_sim::runner::step_count(sc.duration_s, o.result.period_s),
+            "{name}"
         );
         assert!(m.constrained_steps > 10, "{name}: {}", m.constrained_steps);
         // It deviates from the reference (which runs through the obstacle or out of the
