@@ -156,9 +156,24 @@ macro_rules! impl_real {
 impl_real!(f64, sqrt_f64, libm::sin, libm::cos);
 impl_real!(f32, sqrt_f32, libm::sinf, libm::cosf);
 
+/// `f64` square root: the SSE2/AVX instruction on x86-64 (an intrinsic, so that the compiler
+/// encodes it like its neighbours), libm elsewhere.
 #[inline(always)]
 fn sqrt_f64(v: f64) -> f64 {
-    libm::sqrt(v)
+    #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+    {
+        use core::arch::x86_64::{_mm_cvtsd_f64, _mm_set_sd, _mm_sqrt_sd};
+        // SAFETY: these SSE2 intrinsics only move and compute on registers, and the cfg above
+        // guarantees that the build targets SSE2.
+        unsafe {
+            let x = _mm_set_sd(v);
+            _mm_cvtsd_f64(_mm_sqrt_sd(x, x))
+        }
+    }
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
+    {
+        libm::sqrt(v)
+    }
 }
 
 /// `f32` square root: the FPU instruction where there is one, libm elsewhere.
@@ -175,7 +190,16 @@ fn sqrt_f32(v: f32) -> f32 {
         }
         r
     }
-    #[cfg(not(all(target_arch = "arm", target_feature = "vfp2")))]
+    #[cfg(all(target_arch = "x86_64", target_feature = "sse"))]
+    {
+        use core::arch::x86_64::{_mm_cvtss_f32, _mm_set_ss, _mm_sqrt_ss};
+        // SAFETY: as in `sqrt_f64`: register-only SSE intrinsics on a build that targets SSE.
+        unsafe { _mm_cvtss_f32(_mm_sqrt_ss(_mm_set_ss(v))) }
+    }
+    #[cfg(not(any(
+        all(target_arch = "arm", target_feature = "vfp2"),
+        all(target_arch = "x86_64", target_feature = "sse")
+    )))]
     {
         libm::sqrtf(v)
     }
