@@ -166,7 +166,7 @@ fn quat_from_axes(x: &[f64; 3], y: &[f64; 3], z: &[f64; 3]) -> [f64; 4] {
     let r = [[x[0], y[0], z[0]], [x[1], y[1], z[1]], [x[2], y[2], z[2]]];
     let tr = r[0][0] + r[1][1] + r[2][2];
     let q = if tr > 0.0 {
-        let s = 2.0 * libm::sqrt(1.0 + tr);
+        let s = 2.0 * sqrt(1.0 + tr);
         [
             0.25 * s,
             (r[2][1] - r[1][2]) / s,
@@ -174,7 +174,7 @@ fn quat_from_axes(x: &[f64; 3], y: &[f64; 3], z: &[f64; 3]) -> [f64; 4] {
             (r[1][0] - r[0][1]) / s,
         ]
     } else if r[0][0] > r[1][1] && r[0][0] > r[2][2] {
-        let s = 2.0 * libm::sqrt(1.0 + r[0][0] - r[1][1] - r[2][2]);
+        let s = 2.0 * sqrt(1.0 + r[0][0] - r[1][1] - r[2][2]);
         [
             (r[2][1] - r[1][2]) / s,
             0.25 * s,
@@ -182,7 +182,7 @@ fn quat_from_axes(x: &[f64; 3], y: &[f64; 3], z: &[f64; 3]) -> [f64; 4] {
             (r[0][2] + r[2][0]) / s,
         ]
     } else if r[1][1] > r[2][2] {
-        let s = 2.0 * libm::sqrt(1.0 + r[1][1] - r[0][0] - r[2][2]);
+        let s = 2.0 * sqrt(1.0 + r[1][1] - r[0][0] - r[2][2]);
         [
             (r[0][2] - r[2][0]) / s,
             (r[0][1] + r[1][0]) / s,
@@ -190,7 +190,7 @@ fn quat_from_axes(x: &[f64; 3], y: &[f64; 3], z: &[f64; 3]) -> [f64; 4] {
             (r[1][2] + r[2][1]) / s,
         ]
     } else {
-        let s = 2.0 * libm::sqrt(1.0 + r[2][2] - r[0][0] - r[1][1]);
+        let s = 2.0 * sqrt(1.0 + r[2][2] - r[0][0] - r[1][1]);
         [
             (r[1][0] - r[0][1]) / s,
             (r[0][2] + r[2][0]) / s,
@@ -198,8 +198,13 @@ fn quat_from_axes(x: &[f64; 3], y: &[f64; 3], z: &[f64; 3]) -> [f64; 4] {
             0.25 * s,
         ]
     };
-    let n = libm::sqrt(dot4(&q, &q));
+    let n = sqrt(dot4(&q, &q));
     q.map(|v| v / n)
+}
+
+/// The engine's square root (the hardware instruction where there is one).
+fn sqrt(v: f64) -> f64 {
+    nanompc_ocp::Scalar::sqrt(v)
 }
 
 fn cross(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
@@ -219,7 +224,7 @@ fn dot4(a: &[f64; 4], b: &[f64; 4]) -> f64 {
 }
 
 fn norm3(a: &[f64; 3]) -> f64 {
-    libm::sqrt(dot3(a, a))
+    sqrt(dot3(a, a))
 }
 
 #[cfg(test)]
@@ -383,8 +388,8 @@ mod tests {
         for i in 1..6000 {
             let t = -0.5 + i as f64 * dt;
             let r = full_state_reference(&ms.sample(t), M, G);
-            let w = libm::sqrt(r.rates_rad_s.iter().map(|v| v * v).sum::<f64>());
-            let step = libm::sqrt((0..4).map(|k| (r.quat[k] - prev.quat[k]).powi(2)).sum());
+            let w = sqrt(r.rates_rad_s.iter().map(|v| v * v).sum::<f64>());
+            let step = sqrt((0..4).map(|k| (r.quat[k] - prev.quat[k]).powi(2)).sum());
             assert!(step <= dt * (0.5 * w + 1.0), "t={t}: step {step}");
             chained = full_state_reference_after(&chained, &ms.sample(t), M, G);
             assert!(dot4(&chained.quat, &r.quat).abs() > 1.0 - 1e-12);
