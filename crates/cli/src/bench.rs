@@ -6,6 +6,7 @@ use crate::error::CliError;
 use crate::{Ctx, w};
 use clap::{Args, ValueEnum};
 use nanompc_sim::log::write_csv;
+use nanompc_sim::metrics::TimeStats;
 use nanompc_sim::nmpc::{NmpcConfig, NmpcController};
 use nanompc_sim::summary::Summary;
 use nanompc_sim::{RatePlant, RunConfig, RunResult, Scenario, run};
@@ -105,6 +106,22 @@ struct BenchReport {
     acados_median_us: Option<f64>,
     speedup_vs_acados: Option<f64>,
     acados_helix_rmse_m: Option<f64>,
+    /// RTI step times with each step's least time over the repetitions: every repetition does
+    /// the same work, so this takes out what the machine adds (interrupts, other processes).
+    step_best_us: TimeStats,
+}
+
+/// Statistics of each step's least time over the repetitions laid end to end in `times`
+/// (`steps` values each).
+fn per_step_best(times: &[f64], steps: usize) -> TimeStats {
+    let steps = steps.max(1);
+    let mut best: Vec<f64> = times.iter().take(steps).copied().collect();
+    for rep in times.chunks(steps).skip(1) {
+        for (b, t) in best.iter_mut().zip(rep) {
+            *b = b.min(*t);
+        }
+    }
+    TimeStats::of(&best)
 }
 
 /// `nanompc bench --obstacles`.
@@ -216,7 +233,10 @@ pub fn cmd_bench(a: &BenchArgs, ctx: &mut Ctx<'_>) -> Result<(), CliError> {
     summary.metrics.qp_not_converged = one.metrics.qp_not_converged;
     summary.first_step_us = one.first_step_us;
     let acados = acados_median_us(n);
+    let times: Vec<f64> = pooled.rows.iter().map(|r| r.stats.solve_us).collect();
+    let step_best_us = per_step_best(&times, first.rows.len());
     let report = BenchReport {
+        step_best_us,
         speedup_vs_acados: acados.map(|t| t / summary.metrics.solve_us.median),
         acados_median_us: acados,
         acados_helix_rmse_m: if a.scenario == BenchScenario::Helix {
@@ -269,6 +289,22 @@ pub fn cmd_bench(a: &BenchArgs, ctx: &mut Ctx<'_>) -> Result<(), CliError> {
             name, st.median, st.mean, st.p99, st.max
         );
     }
+    let b = &report.step_best_us;
+    let _ = writeln!(
+        s,
+        "  {:<10} {:>10.2} {:>10.2} {:>10.2} {:>10.2}   (each step's best of {} reps; p99/median {:.2})",
+        "best step",
+        b.median,
+        b.mean,
+        b.p99,
+        b.max,
+        a.reps,
+        if b.median > 0.0 {
+            b.p99 / b.median
+        } else {
+            0.0
+        }
+    );
     let _ = writeln!(
         s,
         "  first step {:.1} us; QP iterations mean {:.2}, max {}",
@@ -293,4 +329,28 @@ pub fn cmd_bench(a: &BenchArgs, ctx: &mut Ctx<'_>) -> Result<(), CliError> {
         }
     }
     w(ctx.out, &s)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::per_step_best;
+
+    #[test]
+    fn per_step_best_takes_each_steps_minimum_over_repetitions() {
+        // Three repetitions of four steps; a disturbance in each repetition at a different step.
+        let times = [
+            1.0, 2.0, 9.0, 4.0, //
+            5.0, 2.5, 3.0, 4.0, //
+            1.5, 2.0, 3.0, 8.0,
+        ];
+        let b = per_step_best(&times, 4);
+        // Best per step: 1, 2, 3, 4.
+        assert!((b.mean - 2.5).abs() < 1e-12, "mean {}", b.mean);
+        assert!((b.max - 4.0).abs() < 1e-12, "max {}", b.max);
+        // A single repetition is its own best; a short last repetition only lowers its steps.
+        let one = per_step_best(&times[..4], 4);
+        assert!((one.max - 9.0).abs() < 1e-12);
+        let short = per_step_best(&times[..6], 4);
+        assert!((short.mean - (1.0 + 2.0 + 9.0 + 4.0) / 4.0).abs() < 1e-12);
+    }
 }

@@ -437,8 +437,14 @@ fn json_prints_the_summary_keys() {
         "acados_median_us",
         "speedup_vs_acados",
         "acados_helix_rmse_m",
+        "step_best_us",
     ] {
         assert!(b.get(k).is_some(), "bench lacks {k}");
+    }
+    // With one repetition each step's best is its only time.
+    let (best, pooled) = (&b["step_best_us"], &b["solve_us"]);
+    for k in ["median", "p99", "max"] {
+        assert_eq!(best[k], pooled[k], "step_best_us.{k} with --reps 1");
     }
     // bench is the reference problem exactly: plain reference, unshifted warm start, and the
     // helix RMSE within 1 % of acados' 0.01423 m.
