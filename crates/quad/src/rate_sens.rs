@@ -110,20 +110,21 @@ fn eval<T: Real>(
         fs[5][c] = hy * s3[c] - hz * s4[c] + hx * s6[c];
         fs[6][c] = hz * s3[c] + hy * s4[c] - hx * s5[c];
     }
-    // + 0.5 Xi(q) on the rate directions (columns 5, 6, 7 = wx, wy, wz).
+    // + 0.5 Xi(q) on the rate directions (columns 5, 6, 7 = wx, wy, wz), added to the rows'
+    // [T, w] halves as whole four-lane vectors.
     let (gw, gx, gy, gz) = (qw * half, qx * half, qy * half, qz * half);
-    fs[3][5] -= gx;
-    fs[3][6] -= gy;
-    fs[3][7] -= gz;
-    fs[4][5] += gw;
-    fs[4][6] -= gz;
-    fs[4][7] += gy;
-    fs[5][5] += gz;
-    fs[5][6] += gw;
-    fs[5][7] -= gx;
-    fs[6][5] -= gy;
-    fs[6][6] += gx;
-    fs[6][7] += gw;
+    let z = T::ZERO;
+    let xi = [
+        [z, -gx, -gy, -gz],
+        [z, gw, -gz, gy],
+        [z, gz, gw, -gx],
+        [z, -gy, gx, gw],
+    ];
+    for (r, xr) in xi.iter().enumerate() {
+        for c in 0..4 {
+            fs[3 + r][4 + c] += xr[c];
+        }
+    }
     // v' = (T/m) R(q) e_z - g e_z: (T/m) G(q) S_q, G = 2 [[qy, qz, qw, qx], [-qx, -qw, qz, qy],
     // [0, -2 qx, -2 qy, 0]].
     let k = t_m * two;
@@ -136,9 +137,17 @@ fn eval<T: Real>(
         fs[9][c] = c1 * s4[c] + c2 * s5[c];
     }
     // + R(q) e_z / m on the thrust direction (column 4).
-    fs[7][4] += (qw * qy + qx * qz) * two * inv_m;
-    fs[8][4] += (qy * qz - qw * qx) * two * inv_m;
-    fs[9][4] += (T::ONE - (qx * qx + qy * qy) * two) * inv_m;
+    let thrust = [
+        (qw * qy + qx * qz) * two * inv_m,
+        (qy * qz - qw * qx) * two * inv_m,
+        (T::ONE - (qx * qx + qy * qy) * two) * inv_m,
+    ];
+    for (r, tr) in thrust.iter().enumerate() {
+        let add = [*tr, z, z, z];
+        for c in 0..4 {
+            fs[7 + r][4 + c] += add[c];
+        }
+    }
 }
 
 /// [`eval`] returning the derivatives by value.
@@ -156,7 +165,8 @@ fn eval_val<T: Real>(
     (f, fs)
 }
 
-/// `x + h k` and `S + h K` in one pass.
+/// `x + h k` and `S + h K` in one pass, for a stage input: [`eval`] never reads the position
+/// rows of `S`, so they are left zero.
 #[inline(always)]
 fn axpy_state<T: Real>(
     x: &[T; NX],
@@ -167,7 +177,13 @@ fn axpy_state<T: Real>(
 ) -> ([T; NX], [[T; NC]; NX]) {
     (
         core::array::from_fn(|r| x[r] + h * k[r]),
-        core::array::from_fn(|r| core::array::from_fn(|c| s[r][c] + h * ks[r][c])),
+        core::array::from_fn(|r| {
+            if r < 3 {
+                [T::ZERO; NC]
+            } else {
+                core::array::from_fn(|c| s[r][c] + h * ks[r][c])
+            }
+        }),
     )
 }
 
