@@ -65,6 +65,12 @@ pub trait Real:
     fn cube(self) -> Self {
         self * self * self
     }
+    /// `self * a + b`, fused into one rounding where that is a single fast instruction the
+    /// compiler can vectorise: `f64` on x86-64 builds with FMA (`x86-64-v3`, the project's host
+    /// default). Everywhere else, and always for `f32`, it is the plain product and sum, so that
+    /// a host's `f32` run computes bit for bit what a microcontroller without fused `f64`
+    /// computes.
+    fn mul_add(self, a: Self, b: Self) -> Self;
 }
 
 /// The arithmetic a model's dynamics may use: implemented by every [`Real`] and by
@@ -97,7 +103,7 @@ pub trait Scalar<T>:
 }
 
 macro_rules! impl_real {
-    ($t:ty, $sqrt:path, $sin:path, $cos:path) => {
+    ($t:ty, $sqrt:path, $sin:path, $cos:path, $fma:path) => {
         impl Real for $t {
             const ZERO: Self = 0.0;
             const ONE: Self = 1.0;
@@ -127,6 +133,10 @@ macro_rules! impl_real {
             fn is_nan(self) -> bool {
                 <$t>::is_nan(self)
             }
+            #[inline(always)]
+            fn mul_add(self, a: Self, b: Self) -> Self {
+                $fma(self, a, b)
+            }
         }
         impl Scalar<$t> for $t {
             #[inline(always)]
@@ -153,8 +163,34 @@ macro_rules! impl_real {
     };
 }
 
-impl_real!(f64, sqrt_f64, libm::sin, libm::cos);
-impl_real!(f32, sqrt_f32, libm::sinf, libm::cosf);
+impl_real!(f64, sqrt_f64, libm::sin, libm::cos, mul_add_f64);
+impl_real!(f32, sqrt_f32, libm::sinf, libm::cosf, mul_add_plain);
+
+/// `a * b + c` with one rounding on x86-64 with FMA (the scalar intrinsic, which the compiler
+/// widens to packed FMAs in vectorised loops), two roundings elsewhere.
+#[inline(always)]
+fn mul_add_f64(a: f64, b: f64, c: f64) -> f64 {
+    #[cfg(all(target_arch = "x86_64", target_feature = "fma"))]
+    {
+        use core::arch::x86_64::{_mm_cvtsd_f64, _mm_fmadd_sd, _mm_set_sd};
+        // SAFETY: register-only FMA intrinsics on a build that targets FMA (the cfg above).
+        unsafe { _mm_cvtsd_f64(_mm_fmadd_sd(_mm_set_sd(a), _mm_set_sd(b), _mm_set_sd(c))) }
+    }
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "fma")))]
+    {
+        a * b + c
+    }
+}
+
+/// `a * b + c`, two roundings.
+#[inline(always)]
+fn mul_add_plain<T: core::ops::Mul<Output = T> + core::ops::Add<Output = T>>(
+    a: T,
+    b: T,
+    c: T,
+) -> T {
+    a * b + c
+}
 
 /// `f64` square root: the SSE2/AVX instruction on x86-64 (an intrinsic, so that the compiler
 /// encodes it like its neighbours), libm elsewhere.

@@ -270,7 +270,7 @@ impl<T: Real, const NX: usize, const NU: usize> KktSystem<T> for RiccatiKkt<'_, 
             for j in 0..NU {
                 let mut acc = -x[k * NU + j];
                 for i in 0..NX {
-                    acc += b[i][j] * pv[i];
+                    acc = b[i][j].mul_add(pv[i], acc);
                 }
                 re[j] = acc;
             }
@@ -281,13 +281,13 @@ impl<T: Real, const NX: usize, const NU: usize> KktSystem<T> for RiccatiKkt<'_, 
             for r in 0..NX {
                 let pr = pv[r];
                 for i in 0..NX {
-                    np[i] += a[r][i] * pr;
+                    np[i] = a[r][i].mul_add(pr, np[i]);
                 }
             }
             for j in 0..NU {
-                let rj = re[j];
+                let rj = -re[j];
                 for i in 0..NX {
-                    np[i] -= y[j][i] * rj;
+                    np[i] = y[j][i].mul_add(rj, np[i]);
                 }
             }
             pv = np;
@@ -305,7 +305,7 @@ impl<T: Real, const NX: usize, const NU: usize> KktSystem<T> for RiccatiKkt<'_, 
             for j in 0..NU {
                 let mut acc = T::ZERO;
                 for i in 0..NX {
-                    acc += y[j][i] * dx[i];
+                    acc = y[j][i].mul_add(dx[i], acc);
                 }
                 w[j] += acc;
             }
@@ -319,10 +319,10 @@ impl<T: Real, const NX: usize, const NU: usize> KktSystem<T> for RiccatiKkt<'_, 
             for i in 0..NX {
                 let mut acc = T::ZERO;
                 for j in 0..NX {
-                    acc += a[i][j] * dx[j];
+                    acc = a[i][j].mul_add(dx[j], acc);
                 }
                 for j in 0..NU {
-                    acc += b[i][j] * w[j];
+                    acc = b[i][j].mul_add(w[j], acc);
                 }
                 next[i] = acc;
             }
@@ -389,10 +389,10 @@ impl<T: Real, const NX: usize, const NU: usize> RiccatiKkt<'_, T, NX, NU> {
                 for m in 0..NX {
                     let prm = p[row][m];
                     for c in 0..NX {
-                        pa[row][c] += prm * a[m][c];
+                        pa[row][c] = prm.mul_add(a[m][c], pa[row][c]);
                     }
                     for c in 0..NU {
-                        pb[row][c] += prm * b[m][c];
+                        pb[row][c] = prm.mul_add(b[m][c], pb[row][c]);
                     }
                 }
             }
@@ -409,7 +409,7 @@ impl<T: Real, const NX: usize, const NU: usize> RiccatiKkt<'_, T, NX, NU> {
                 for j in 0..=i {
                     let mut acc = T::ZERO;
                     for m in 0..NX {
-                        acc += b[m][i] * pb[m][j];
+                        acc = b[m][i].mul_add(pb[m][j], acc);
                     }
                     re[i][j] += acc;
                 }
@@ -419,7 +419,7 @@ impl<T: Real, const NX: usize, const NU: usize> RiccatiKkt<'_, T, NX, NU> {
                 for c in 0..NX {
                     let mut acc = T::ZERO;
                     for m in 0..NX {
-                        acc += b[m][i] * pa[m][c];
+                        acc = b[m][i].mul_add(pa[m][c], acc);
                     }
                     se[i][c] += acc;
                 }
@@ -470,10 +470,10 @@ impl<T: Real, const NX: usize, const NU: usize> RiccatiKkt<'_, T, NX, NU> {
                 for c in 0..=rr {
                     let mut acc = pn[rr][c];
                     for m in 0..NX {
-                        acc += a[m][rr] * pa[m][c];
+                        acc = a[m][rr].mul_add(pa[m][c], acc);
                     }
                     for i in 0..NU {
-                        acc -= y[i][rr] * y[i][c];
+                        acc = (-y[i][rr]).mul_add(y[i][c], acc);
                     }
                     pn[rr][c] = acc;
                 }

@@ -1069,7 +1069,7 @@ where
             for r in 0..NX {
                 let lr = lam_next[r];
                 for i in 0..NX {
-                    lk[i] += v.a[k][r][i] * lr;
+                    lk[i] = v.a[k][r][i].mul_add(lr, lk[i]);
                 }
             }
             lam_next = lk;
@@ -1455,7 +1455,7 @@ fn riccati_kkt<'a, T: Real, const NX: usize, const NU: usize>(
 fn dotn<T: Real>(a: &[T], b: &[T]) -> T {
     let mut s = T::ZERO;
     for (x, y) in a.iter().zip(b.iter()) {
-        s += *x * *y;
+        s = x.mul_add(*y, s);
     }
     s
 }

@@ -105,10 +105,10 @@ fn eval<T: Real>(
     let (hx, hy, hz) = (wx * half, wy * half, wz * half);
     let (s3, s4, s5, s6) = (&s[3], &s[4], &s[5], &s[6]);
     for c in 0..NC {
-        fs[3][c] = -(hx * s4[c]) - hy * s5[c] - hz * s6[c];
-        fs[4][c] = hx * s3[c] + hz * s5[c] - hy * s6[c];
-        fs[5][c] = hy * s3[c] - hz * s4[c] + hx * s6[c];
-        fs[6][c] = hz * s3[c] + hy * s4[c] - hx * s5[c];
+        fs[3][c] = (-hz).mul_add(s6[c], (-hy).mul_add(s5[c], -(hx * s4[c])));
+        fs[4][c] = (-hy).mul_add(s6[c], hz.mul_add(s5[c], hx * s3[c]));
+        fs[5][c] = hx.mul_add(s6[c], (-hz).mul_add(s4[c], hy * s3[c]));
+        fs[6][c] = (-hx).mul_add(s5[c], hy.mul_add(s4[c], hz * s3[c]));
     }
     // + 0.5 Xi(q) on the rate directions (columns 5, 6, 7 = wx, wy, wz), added to the rows'
     // [T, w] halves as whole four-lane vectors.
@@ -132,9 +132,9 @@ fn eval<T: Real>(
     let (b0, b1, b2, b3) = (-(qx * k), -(qw * k), qz * k, qy * k);
     let (c1, c2) = (-(qx * k) * two, -(qy * k) * two);
     for c in 0..NC {
-        fs[7][c] = a0 * s3[c] + a1 * s4[c] + a2 * s5[c] + a3 * s6[c];
-        fs[8][c] = b0 * s3[c] + b1 * s4[c] + b2 * s5[c] + b3 * s6[c];
-        fs[9][c] = c1 * s4[c] + c2 * s5[c];
+        fs[7][c] = a3.mul_add(s6[c], a2.mul_add(s5[c], a1.mul_add(s4[c], a0 * s3[c])));
+        fs[8][c] = b3.mul_add(s6[c], b2.mul_add(s5[c], b1.mul_add(s4[c], b0 * s3[c])));
+        fs[9][c] = c2.mul_add(s5[c], c1 * s4[c]);
     }
     // + R(q) e_z / m on the thrust direction (column 4).
     let thrust = [
@@ -176,12 +176,12 @@ fn axpy_state<T: Real>(
     ks: &[[T; NC]; NX],
 ) -> ([T; NX], [[T; NC]; NX]) {
     (
-        core::array::from_fn(|r| x[r] + h * k[r]),
+        core::array::from_fn(|r| h.mul_add(k[r], x[r])),
         core::array::from_fn(|r| {
             if r < 3 {
                 [T::ZERO; NC]
             } else {
-                core::array::from_fn(|c| s[r][c] + h * ks[r][c])
+                core::array::from_fn(|c| h.mul_add(ks[r][c], s[r][c]))
             }
         }),
     )
@@ -198,9 +198,9 @@ fn accumulate<T: Real>(
     ks: &[[T; NC]; NX],
 ) {
     for r in 0..NX {
-        acc[r] += w * k[r];
+        acc[r] = w.mul_add(k[r], acc[r]);
         for c in 0..NC {
-            accs[r][c] += w * ks[r][c];
+            accs[r][c] = w.mul_add(ks[r][c], accs[r][c]);
         }
     }
 }
@@ -263,10 +263,12 @@ impl<T: Real> RateErk<T> {
         let (k3, s3) = eval_val(&x3, &t3, u, p);
         let (x4, t4) = axpy_state(xs, ss, h, &k3, &s3);
         let (k4, s4) = eval_val(&x4, &t4, u, p);
+        // ((h6 k1 + h3 k2) + h3 k3) + h6 k4, the order of the microcontroller's running sum.
+        let sum = |a: T, b: T, c: T, d: T| h6.mul_add(d, h3.mul_add(c, h3.mul_add(b, h6 * a)));
         for r in 0..NX {
-            xs[r] += h6 * k1[r] + h3 * k2[r] + h3 * k3[r] + h6 * k4[r];
+            xs[r] += sum(k1[r], k2[r], k3[r], k4[r]);
             for c in 0..NC {
-                ss[r][c] += h6 * s1[r][c] + h3 * s2[r][c] + h3 * s3[r][c] + h6 * s4[r][c];
+                ss[r][c] += sum(s1[r][c], s2[r][c], s3[r][c], s4[r][c]);
             }
         }
     }
