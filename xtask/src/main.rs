@@ -28,6 +28,16 @@ use std::time::Duration;
 const USAGE: &str = "usage: cargo xtask onboard [--json] [--target cortex-m4f|rv32imc|all] \
 [--horizons 10,20] [--timeout SECONDS] [--jobs J] [--no-build]";
 
+/// The Cortex-M4F budget of the N = 10 controller (docs/onboard.md).
+mod budget {
+    /// Controller struct and buffer.
+    pub const RAM_BYTES: u64 = 16 * 1024;
+    /// Deepest RTI step.
+    pub const STACK_BYTES: u64 = 4 * 1024;
+    /// The controller alone (`size-n10`).
+    pub const FLASH_BYTES: u64 = 64 * 1024;
+}
+
 /// Tolerances of the comparisons with the host's f64 simulator (stated in docs/onboard.md).
 mod tol {
     /// |helix RMSE (f32, target) - helix RMSE (f64, host)| in m: f32 rounding and the f32 QP
@@ -450,6 +460,20 @@ fn make_row(j: &Job, rep: &Report, host: &Host, checks: &mut Checks) -> Result<V
     let rti_max = g("helix_instr_rti_max").max(g("hover_instr_rti_max"));
     let stack = g("helix_stack_step_bytes").max(g("hover_stack_step_bytes"));
     let stack_init = g("helix_stack_init_bytes").max(g("hover_stack_init_bytes"));
+    if j.target == CORTEX_M4F && j.horizon == 10 {
+        // The Crazyflie's budget for the controller (docs/onboard.md).
+        for (what, v, max) in [
+            ("static RAM", ctrl_ram, budget::RAM_BYTES),
+            ("stack of an RTI step", stack, budget::STACK_BYTES),
+            (
+                "flash of the controller alone",
+                probe.flash_bytes(),
+                budget::FLASH_BYTES,
+            ),
+        ] {
+            checks.add(v <= max, format!("{label}: {what} {v} B <= {max} B"));
+        }
+    }
     let cal = json!({
         "read_overhead": g("calib_read_overhead"),
         "loop_1000_iterations": g("calib_loop_1000"),

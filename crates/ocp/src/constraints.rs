@@ -20,6 +20,10 @@ use crate::real::{Real, Scalar};
 
 /// Path constraints of an OCP: `rows()` rows per stage, each `h_i(x, u) <= 0`.
 pub trait PathConstraints<T: Real, const NX: usize, const NU: usize> {
+    /// An upper bound on [`Self::rows`] known at compile time. `0` (as for [`NoConstraints`])
+    /// lets the compiler remove every row computation from the solver, which matters for flash
+    /// and stack on a microcontroller. Default: no bound.
+    const MAX_ROWS: usize = usize::MAX;
     /// Rows per stage (fixed for a solver's lifetime: its buffer is sized for it).
     fn rows(&self) -> usize;
     /// Whether row `i` applies at stage `k` (`k = N`: the terminal stage). Default: every row
@@ -40,6 +44,7 @@ pub trait PathConstraints<T: Real, const NX: usize, const NU: usize> {
 pub struct NoConstraints;
 
 impl<T: Real, const NX: usize, const NU: usize> PathConstraints<T, NX, NU> for NoConstraints {
+    const MAX_ROWS: usize = 0;
     fn rows(&self) -> usize {
         0
     }

@@ -481,6 +481,13 @@ where
     B: AsMut<[T]> + AsRef<[T]>,
     C: PathConstraints<T, NX, NU>,
 {
+    /// Rows per stage, bounded by the compile-time `C::MAX_ROWS` so that without constraints
+    /// every row computation is compiled out.
+    #[inline(always)]
+    fn nc(&self) -> usize {
+        self.nc.min(C::MAX_ROWS)
+    }
+
     /// The QP method in use (resolved from the settings for this horizon).
     pub fn qp_method(&self) -> QpMethod {
         self.method
@@ -511,6 +518,11 @@ where
             ));
         }
         let nc = constraints.rows();
+        if nc > C::MAX_ROWS {
+            return Err(Error::InvalidSettings(
+                "constraints: rows() exceeds PathConstraints::MAX_ROWS",
+            ));
+        }
         if buf.as_mut().len() < buffer_len_constrained(NX, NU, ocp.n, method, nc) {
             return Err(Error::BufferTooSmall);
         }
@@ -559,7 +571,7 @@ where
 
     /// Sets every state of the iterate to `x` and every input to `u` (the cold start).
     pub fn initialize(&mut self, x: &[T; NX], u: &[T; NU]) {
-        let v = views::<T, NX, NU>(self.ocp.n, self.method, self.nc, self.buf.as_mut());
+        let v = views::<T, NX, NU>(self.ocp.n, self.method, self.nc(), self.buf.as_mut());
         v.x.iter_mut().for_each(|r| *r = *x);
         v.u.iter_mut().for_each(|r| *r = *u);
         self.prepared = false;
@@ -615,7 +627,7 @@ where
 
     /// Path-constraint rows per stage.
     pub fn constraint_rows(&self) -> usize {
-        self.nc
+        self.nc()
     }
 
     /// How many constrained QPs the dual active-set method gave up on (they were solved by the
@@ -629,7 +641,7 @@ where
     /// (`-inf` without constraints).
     pub fn constraint_max(&mut self) -> T {
         let n = self.ocp.n;
-        let nc = self.nc;
+        let nc = self.nc();
         let v = views::<T, NX, NU>(n, self.method, nc, self.buf.as_mut());
         let r = row_views::<T, NX, NU>(n, nc, self.method, v.rows);
         let mut h = -T::INFINITY;
@@ -647,7 +659,7 @@ where
         if k >= self.ocp.n {
             return Err(Error::StageOutOfRange);
         }
-        let v = views::<T, NX, NU>(self.ocp.n, self.method, self.nc, self.buf.as_mut());
+        let v = views::<T, NX, NU>(self.ocp.n, self.method, self.nc(), self.buf.as_mut());
         v.xref[k] = *x;
         v.uref[k] = *u;
         Ok(())
@@ -656,7 +668,7 @@ where
     /// Sets the terminal reference `xref_N`.
     pub fn set_terminal_reference(&mut self, x: &[T; NX]) {
         let n = self.ocp.n;
-        let v = views::<T, NX, NU>(n, self.method, self.nc, self.buf.as_mut());
+        let v = views::<T, NX, NU>(n, self.method, self.nc(), self.buf.as_mut());
         v.xref[n] = *x;
     }
 
@@ -706,7 +718,7 @@ where
         self.gradient(x0)?;
         let n = self.ocp.n;
         let nv = n * NU;
-        let v = views::<T, NX, NU>(n, self.method, self.nc, self.buf.as_mut());
+        let v = views::<T, NX, NU>(n, self.method, self.nc(), self.buf.as_mut());
         let (h, _) = v.qp.split_at(packed_len(nv));
         Ok(CondensedQp {
             n: nv,
@@ -722,7 +734,7 @@ where
     #[inline(never)]
     pub fn prepare(&mut self) -> Result<(), Error> {
         if self.fresh_solution && self.settings.warm_start == WarmStart::Shift {
-            let v = views::<T, NX, NU>(self.ocp.n, self.method, self.nc, self.buf.as_mut());
+            let v = views::<T, NX, NU>(self.ocp.n, self.method, self.nc(), self.buf.as_mut());
             v.x.copy_within(1.., 0);
             let n = v.u.len();
             v.u.copy_within(1.., 0);
@@ -846,7 +858,7 @@ where
     /// Integration with sensitivities, gaps, condensed Hessian and its factor.
     fn linearize(&mut self) -> Result<(), Error> {
         let n = self.ocp.n;
-        let v = views::<T, NX, NU>(n, self.method, self.nc, self.buf.as_mut());
+        let v = views::<T, NX, NU>(n, self.method, self.nc(), self.buf.as_mut());
         for k in 0..n {
             let xn = self.integrator.simulate_sens(
                 &self.model,
@@ -870,10 +882,10 @@ where
                 return Err(Error::NonFiniteResult);
             }
         }
-        if self.nc > 0 {
+        if self.nc() > 0 {
             self.linearize_rows()?;
         }
-        let v = views::<T, NX, NU>(n, self.method, self.nc, self.buf.as_mut());
+        let v = views::<T, NX, NU>(n, self.method, self.nc(), self.buf.as_mut());
         // Without the `condensed` feature the dense branch is dead code and not linked.
         let ok = match self.method {
             m if m == QpMethod::Riccati || !cfg!(feature = "condensed") => {
@@ -916,7 +928,7 @@ where
     /// also the rows of `G` in the input steps (through the forward sensitivities).
     fn linearize_rows(&mut self) -> Result<(), Error> {
         let n = self.ocp.n;
-        let nc = self.nc;
+        let nc = self.nc();
         let v = views::<T, NX, NU>(n, self.method, nc, self.buf.as_mut());
         let r = row_views::<T, NX, NU>(n, nc, self.method, v.rows);
         for k in 0..=n {
@@ -1003,7 +1015,8 @@ where
     /// Condensed gradient and step bounds for the measured state `x0` at the current linearisation.
     fn gradient(&mut self, x0: &[T; NX]) -> Result<(), Error> {
         let n = self.ocp.n;
-        let v = views::<T, NX, NU>(n, self.method, self.nc, self.buf.as_mut());
+        let nc = self.nc();
+        let v = views::<T, NX, NU>(n, self.method, nc, self.buf.as_mut());
         // Free response of the linearised dynamics with zero input steps.
         for i in 0..NX {
             v.dx[0][i] = x0[i] - v.x[0][i];
@@ -1015,8 +1028,7 @@ where
             }
             v.dx[k + 1] = next;
         }
-        if self.nc > 0 {
-            let nc = self.nc;
+        if nc > 0 {
             let r = row_views::<T, NX, NU>(n, nc, self.method, v.rows);
             for k in 0..=n {
                 for j in k * nc..(k + 1) * nc {
@@ -1093,7 +1105,8 @@ where
     /// The NLP's KKT residual at the current linearisation (after `gradient`).
     fn nlp_kkt(&mut self, x0: &[T; NX]) -> T {
         let n = self.ocp.n;
-        let v = views::<T, NX, NU>(n, self.method, self.nc, self.buf.as_mut());
+        let nc = self.nc();
+        let v = views::<T, NX, NU>(n, self.method, nc, self.buf.as_mut());
         let mut r = T::ZERO;
         for i in 0..NX {
             r = r.max((x0[i] - v.x[0][i]).abs());
@@ -1103,7 +1116,7 @@ where
                 r = r.max(ci.abs());
             }
         }
-        if self.nc > 0 {
+        if nc > 0 {
             // The reduced gradient ignores the constraints' multipliers: the step instead.
             return r.max(self.last_step);
         }
@@ -1121,7 +1134,7 @@ where
     fn qp_step(&mut self, x0: &[T; NX], _rti: bool) -> Result<(Status, usize, T, T, bool), Error> {
         let n = self.ocp.n;
         let nv = n * NU;
-        let nc = self.nc;
+        let nc = self.nc();
         let m = (n + 1) * nc;
         let v = views::<T, NX, NU>(n, self.method, nc, self.buf.as_mut());
         let mut w = IpmVectors::from_slice(nv, v.ipm)?;

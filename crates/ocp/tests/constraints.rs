@@ -414,6 +414,33 @@ fn bad_penalties_and_non_finite_rows_are_errors() {
         small,
     );
     assert!(matches!(r, Err(nanompc_ocp::Error::BufferTooSmall)));
+    // More rows than the set's compile-time bound.
+    struct Capped(Limits);
+    impl PathConstraints<f64, 2, 1> for Capped {
+        const MAX_ROWS: usize = 1;
+        fn rows(&self) -> usize {
+            self.0.rows()
+        }
+        fn eval<S: Scalar<f64>>(&self, i: usize, k: usize, t: f64, x: &[S; 2], u: &[S; 1]) -> S {
+            self.0.eval(i, k, t, x, u)
+        }
+        fn penalty(&self, i: usize) -> (f64, f64) {
+            self.0.penalty(i)
+        }
+    }
+    let r = RtiSolver::with_constraints(
+        Di,
+        Erk::rk4(1),
+        (),
+        ocp,
+        SolverSettings::default(),
+        Capped(ok),
+        vec![0.0; buffer_len_constrained(2, 1, 5, QpMethod::Auto, 2)],
+    );
+    assert!(
+        matches!(r, Err(nanompc_ocp::Error::InvalidSettings(m)) if m.contains("MAX_ROWS")),
+        "rows beyond MAX_ROWS"
+    );
     // A NaN limit: the preparation fails with the constraint error and the safe command.
     let nan = Limits {
         p_max: f64::NAN,
