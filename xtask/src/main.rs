@@ -460,6 +460,18 @@ fn make_row(j: &Job, rep: &Report, host: &Host, checks: &mut Checks) -> Result<V
     let rti_max = g("helix_instr_rti_max").max(g("hover_instr_rti_max"));
     let stack = g("helix_stack_step_bytes").max(g("hover_stack_step_bytes"));
     let stack_init = g("helix_stack_init_bytes").max(g("hover_stack_init_bytes"));
+    if j.target == CORTEX_M4F {
+        // The FPU's square root, not libm's software one (a symbol such as libm's `sqrtf`).
+        let soft: Vec<&String> = probe
+            .symbols
+            .keys()
+            .filter(|k| k.contains("sqrtf"))
+            .collect();
+        checks.add(
+            soft.is_empty(),
+            format!("{label}: hardware square root (no software sqrtf linked: {soft:?})"),
+        );
+    }
     if j.target == CORTEX_M4F && j.horizon == 10 {
         // The Crazyflie's budget for the controller (docs/onboard.md).
         for (what, v, max) in [

@@ -661,16 +661,37 @@ fn row_at<T: Real>(r: &SoftRows<'_, T>, j: usize) -> Row<T> {
 /// matrix is `H + diag(d) + G' diag(omega) G`, factorised by [`KktSystem::factor_rows`], and the
 /// reported `kkt` also covers the rows' residuals and complementarity.
 #[allow(clippy::too_many_arguments)]
+#[inline(always)]
 pub fn solve_ipm<T: Real, K: KktSystem<T>>(
     sys: &mut K,
     lb: &[T],
     ub: &[T],
-    mut rows: Option<&mut SoftRows<'_, T>>,
+    rows: Option<&mut SoftRows<'_, T>>,
     g_scale: T,
     w: &mut IpmVectors<'_, T>,
     settings: &IpmSettings<T>,
     warm: bool,
 ) -> Result<QpInfo<T>, QpError> {
+    // Two instances, so that a caller that never passes rows links none of their code.
+    match rows {
+        None => solve_ipm_impl::<T, K, false>(sys, lb, ub, None, g_scale, w, settings, warm),
+        Some(r) => solve_ipm_impl::<T, K, true>(sys, lb, ub, Some(r), g_scale, w, settings, warm),
+    }
+}
+
+/// [`solve_ipm`]; `ROWS = false` is called with `rows = None` and has the row code compiled out.
+#[allow(clippy::too_many_arguments)]
+fn solve_ipm_impl<T: Real, K: KktSystem<T>, const ROWS: bool>(
+    sys: &mut K,
+    lb: &[T],
+    ub: &[T],
+    rows: Option<&mut SoftRows<'_, T>>,
+    g_scale: T,
+    w: &mut IpmVectors<'_, T>,
+    settings: &IpmSettings<T>,
+    warm: bool,
+) -> Result<QpInfo<T>, QpError> {
+    let mut rows = if ROWS { rows } else { None };
     let n = sys.dim();
     if lb.len() < n || ub.len() < n || w.z.len() < n || w.diag.len() < n || w.t.len() < n {
         return Err(QpError::Dimension);

@@ -212,19 +212,31 @@ fn sqrt_f64(v: f64) -> f64 {
     }
 }
 
-/// `f32` square root: the FPU instruction where there is one, libm elsewhere.
+/// `f32` square root: the FPU instruction where there is one, libm elsewhere. On ARM the
+/// hard-float ABI (`eabihf`) is the test: it implies an FPU, and stable Rust does not set
+/// `cfg(target_feature = "vfp2")` (ARM target features are unstable), so a test on it is always
+/// false.
 #[inline(always)]
 fn sqrt_f32(v: f32) -> f32 {
-    #[cfg(all(target_arch = "arm", target_feature = "vfp2"))]
+    #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
     {
-        let r: f32;
-        // SAFETY: `vsqrt.f32` reads one FPU register and writes another; it has no memory
-        // effects and is available on every core with a single-precision FPU (vfp2 and later).
+        let r: u32;
+        // SAFETY: `vsqrt.f32` exists on every core with a single-precision FPU, which the
+        // hard-float ABI implies. The value travels through a core register, because the `sreg`
+        // operand class needs the (unstable) `vfp2` target feature; `s0` is declared clobbered.
+        // No memory is touched.
         unsafe {
-            core::arch::asm!("vsqrt.f32 {r}, {v}", r = out(sreg) r, v = in(sreg) v,
-                options(pure, nomem, nostack));
+            core::arch::asm!(
+                "vmov s0, {v}",
+                "vsqrt.f32 s0, s0",
+                "vmov {r}, s0",
+                v = in(reg) v.to_bits(),
+                r = lateout(reg) r,
+                out("s0") _,
+                options(pure, nomem, nostack),
+            );
         }
-        r
+        f32::from_bits(r)
     }
     #[cfg(all(target_arch = "x86_64", target_feature = "sse"))]
     {
@@ -233,7 +245,7 @@ fn sqrt_f32(v: f32) -> f32 {
         unsafe { _mm_cvtss_f32(_mm_sqrt_ss(_mm_set_ss(v))) }
     }
     #[cfg(not(any(
-        all(target_arch = "arm", target_feature = "vfp2"),
+        all(target_arch = "arm", target_abi = "eabihf"),
         all(target_arch = "x86_64", target_feature = "sse")
     )))]
     {
