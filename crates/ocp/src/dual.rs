@@ -102,10 +102,10 @@ impl<T: Real, const NA: usize, const NB: usize> Mul for Dual<T, NA, NB> {
     fn mul(self, o: Self) -> Self {
         let mut out = Self::constant(self.re * o.re);
         for i in 0..NA {
-            out.da[i] = self.da[i] * o.re + o.da[i] * self.re;
+            out.da[i] = self.da[i].mul_add(o.re, o.da[i] * self.re);
         }
         for j in 0..NB {
-            out.db[j] = self.db[j] * o.re + o.db[j] * self.re;
+            out.db[j] = self.db[j].mul_add(o.re, o.db[j] * self.re);
         }
         out
     }
@@ -119,10 +119,10 @@ impl<T: Real, const NA: usize, const NB: usize> Div for Dual<T, NA, NB> {
         let q = self.re * inv;
         let mut out = Self::constant(q);
         for i in 0..NA {
-            out.da[i] = (self.da[i] - q * o.da[i]) * inv;
+            out.da[i] = (-q).mul_add(o.da[i], self.da[i]) * inv;
         }
         for j in 0..NB {
-            out.db[j] = (self.db[j] - q * o.db[j]) * inv;
+            out.db[j] = (-q).mul_add(o.db[j], self.db[j]) * inv;
         }
         out
     }
