@@ -40,7 +40,9 @@ pub struct BenchArgs {
     /// Which closed loop of the reference problem to time.
     #[arg(long, value_enum, default_value_t = BenchScenario::Helix)]
     pub scenario: BenchScenario,
-    /// Repetitions of the whole 20 s closed loop; times are pooled over all of them.
+    /// Repetitions of the whole 20 s closed loop; times are pooled over all of them, and "best
+    /// step" takes each step's least time over them (the solver without the machine's
+    /// interruptions).
     #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u32).range(1..=10000))]
     pub reps: u32,
     /// QP method.
