@@ -267,6 +267,27 @@ mod tests {
     }
 
     #[test]
+    fn mul_add_is_fused_for_f64_on_x86_64_with_fma_and_plain_for_f32() {
+        // (1 + e)(1 - e) - 1 = -e^2 exactly; rounding the product first gives 0.
+        let e = 2f64.powi(-30);
+        let fused = Real::mul_add(1.0 + e, 1.0 - e, -1.0);
+        if cfg!(all(target_arch = "x86_64", target_feature = "fma")) {
+            assert_eq!(fused, -e * e);
+        } else {
+            assert_eq!(fused, 0.0);
+        }
+        let ef = 2f32.powi(-13);
+        assert_eq!(
+            Real::mul_add(1.0 + ef, 1.0 - ef, -1.0f32),
+            0.0,
+            "f32 stays unfused"
+        );
+        // Ordinary values agree with the plain expression to rounding.
+        let (a, b, c) = (0.3f64, -1.7, 2.9);
+        assert!((Real::mul_add(a, b, c) - (a * b + c)).abs() <= 4.0 * f64::EPSILON);
+    }
+
+    #[test]
     fn min_max_and_conversion() {
         assert_eq!(Real::max(1.0f64, 2.0), 2.0);
         assert_eq!(Real::min(1.0f32, 2.0), 1.0);
