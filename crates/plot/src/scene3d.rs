@@ -727,6 +727,21 @@ pub(crate) fn draw_path<DB: DrawingBackend>(
     style: ShapeStyle,
     dashed: bool,
 ) -> Result<(), PlotError> {
+    let points = range.map(|i| {
+        let p = [xyz[0][i], xyz[1][i], xyz[2][i]];
+        p.iter().all(|c| c.is_finite()).then(|| view.project(p))
+    });
+    draw_runs(root, points, style, dashed)
+}
+
+/// Draws a polyline through `points` in pixels, broken where a point is `None` (a non-finite
+/// sample), solid or dashed.
+pub(crate) fn draw_runs<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    points: impl Iterator<Item = Option<(i32, i32)>>,
+    style: ShapeStyle,
+    dashed: bool,
+) -> Result<(), PlotError> {
     let mut seg: Vec<(i32, i32)> = Vec::new();
     let flush = |seg: &mut Vec<(i32, i32)>| -> Result<(), PlotError> {
         if seg.len() >= 2 {
@@ -741,15 +756,14 @@ pub(crate) fn draw_path<DB: DrawingBackend>(
         seg.clear();
         Ok(())
     };
-    for i in range {
-        let p = [xyz[0][i], xyz[1][i], xyz[2][i]];
-        if p.iter().all(|c| c.is_finite()) {
-            let q = view.project(p);
-            if seg.last() != Some(&q) {
-                seg.push(q);
+    for q in points {
+        match q {
+            Some(q) => {
+                if seg.last() != Some(&q) {
+                    seg.push(q);
+                }
             }
-        } else {
-            flush(&mut seg)?;
+            None => flush(&mut seg)?,
         }
     }
     flush(&mut seg)

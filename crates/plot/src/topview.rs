@@ -538,31 +538,11 @@ fn polyline<DB: DrawingBackend>(
     style: ShapeStyle,
     dashed: bool,
 ) -> Result<(), PlotError> {
-    let mut seg: Vec<(i32, i32)> = Vec::new();
-    let flush = |seg: &mut Vec<(i32, i32)>| -> Result<(), PlotError> {
-        if seg.len() >= 2 {
-            let pts = std::mem::take(seg);
-            if dashed {
-                root.draw(&DashedPathElement::new(pts, 9, 5, style))
-                    .map_err(draw_err)?;
-            } else {
-                root.draw(&PathElement::new(pts, style)).map_err(draw_err)?;
-            }
-        }
-        seg.clear();
-        Ok(())
-    };
-    for (a, b) in x.iter().zip(y) {
-        if a.is_finite() && b.is_finite() {
-            let q = frame.map((*a, *b));
-            if seg.last() != Some(&q) {
-                seg.push(q);
-            }
-        } else {
-            flush(&mut seg)?;
-        }
-    }
-    flush(&mut seg)
+    let points = x
+        .iter()
+        .zip(y)
+        .map(|(a, b)| (a.is_finite() && b.is_finite()).then(|| frame.map((*a, *b))));
+    crate::scene3d::draw_runs(root, points, style, dashed)
 }
 
 /// A disc of `r` m around `c`: an SVG circle when it lies inside the frame, else the clipped
