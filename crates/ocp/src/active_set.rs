@@ -20,6 +20,7 @@
 //! active set would exceed [`MAX_ACTIVE`], the Schur complement loses definiteness (nearly
 //! dependent constraints), or after [`MAX_STEPS`] steps.
 
+use crate::linalg::split_equal;
 use crate::qp::KktSystem;
 use crate::real::Real;
 
@@ -132,14 +133,10 @@ fn carve<T>(n: usize, m: usize, buf: &mut [T]) -> Option<Work<'_, T>> {
     let (s, r) = r.split_at_mut(MAX_ACTIVE * MAX_ACTIVE);
     let (l, r) = r.split_at_mut(MAX_ACTIVE * MAX_ACTIVE);
     let (u, r) = r.split_at_mut(MAX_ACTIVE);
-    let (vz, r) = r.split_at_mut(n);
-    let (dz, r) = r.split_at_mut(n);
-    let (xs, r) = r.split_at_mut(m);
-    let (vs, r) = r.split_at_mut(m);
-    let (ds, r) = r.split_at_mut(m);
-    let (gx, r) = r.split_at_mut(m);
-    let (gv, r) = r.split_at_mut(m);
-    let (e, r) = r.split_at_mut(m);
+    let (zs, r) = r.split_at_mut(2 * n);
+    let [vz, dz] = split_equal(zs, n);
+    let (rows, r) = r.split_at_mut(6 * m);
+    let [xs, vs, ds, gx, gv, e] = split_equal(rows, m);
     let (flags, _) = r.split_at_mut(2 * m + 2 * n);
     Some(Work {
         w,

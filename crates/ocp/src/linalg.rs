@@ -113,6 +113,17 @@ pub fn symv_packed<T: Real>(n: usize, a: &[T], x: &[T], y: &mut [T]) {
     }
 }
 
+/// `K` consecutive slices of `n` numbers from the front of `buf`, which holds at least `K n`
+/// (work-space vectors carved out of one buffer).
+pub(crate) fn split_equal<T, const K: usize>(buf: &mut [T], n: usize) -> [&mut [T]; K] {
+    let mut rest = buf;
+    core::array::from_fn(|_| {
+        let (head, tail) = core::mem::take(&mut rest).split_at_mut(n);
+        rest = tail;
+        head
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -17,7 +17,7 @@
 //! packed Cholesky factor (the condensed QP); [`crate::riccati::RiccatiKkt`] does them by a
 //! Riccati recursion on the uncondensed multiple-shooting structure, in time linear in the horizon.
 
-use crate::linalg::{cholesky_packed, cholesky_solve_packed, packed_len, symv_packed};
+use crate::linalg::{cholesky_packed, cholesky_solve_packed, packed_len, split_equal, symv_packed};
 use crate::real::Real;
 
 /// Interior-point options.
@@ -296,15 +296,7 @@ impl<'a, T> IpmVectors<'a, T> {
         if buf.len() < ipm_vectors_len(n) {
             return Err(QpError::Dimension);
         }
-        let (z, r) = buf.split_at_mut(n);
-        let (lam, r) = r.split_at_mut(n);
-        let (nu, r) = r.split_at_mut(n);
-        let (s, r) = r.split_at_mut(n);
-        let (t, r) = r.split_at_mut(n);
-        let (dz, r) = r.split_at_mut(n);
-        let (dz_aff, r) = r.split_at_mut(n);
-        let (rd, r) = r.split_at_mut(n);
-        let (diag, _) = r.split_at_mut(n);
+        let [z, lam, nu, s, t, dz, dz_aff, rd, diag] = split_equal(buf, n);
         Ok(Self {
             z,
             lam,
@@ -546,14 +538,7 @@ impl<'a, T> SoftRows<'a, T> {
         {
             return Err(QpError::Dimension);
         }
-        let (mu, r) = buf.split_at_mut(m);
-        let (t, r) = r.split_at_mut(m);
-        let (sig, r) = r.split_at_mut(m);
-        let (pi, r) = r.split_at_mut(m);
-        let (omega, r) = r.split_at_mut(m);
-        let (gz, r) = r.split_at_mut(m);
-        let (gz_aff, r) = r.split_at_mut(m);
-        let (tmp, _) = r.split_at_mut(m);
+        let [mu, t, sig, pi, omega, gz, gz_aff, tmp] = split_equal(buf, m);
         Ok(Self {
             m,
             c,
