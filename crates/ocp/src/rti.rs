@@ -1213,12 +1213,15 @@ where
                 // One solve: (solved to tolerance, QP KKT residual, largest slack).
                 let mut outcome = None;
                 if (nc > 0 || bounds_by_active_set) && factor_of_h {
-                    // Dual active set on the factor of H, from the unconstrained minimiser.
-                    for i in 0..nv {
-                        w.z[i] = -v.g[i];
-                    }
+                    // Dual active set on the factor of H, from the unconstrained minimiser: on
+                    // the first attempt `w.z` still holds it (and the system its state steps).
                     let mut sys = system!(&*rv.qp_on);
-                    sys.solve(w.z);
+                    if attempt > 1 {
+                        for i in 0..nv {
+                            w.z[i] = -v.g[i];
+                        }
+                        sys.solve(w.z);
+                    }
                     let rows = Rows {
                         c: rv.c,
                         l1: rv.l1,
