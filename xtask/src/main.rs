@@ -210,6 +210,15 @@ impl Checks {
     fn add(&mut self, ok: bool, name: String) {
         self.list.push((ok, name));
     }
+
+    /// A check on a run; a failed one carries what QEMU did (command, status, its messages).
+    fn add_run(&mut self, ok: bool, name: String, out: &qemu::RunOutput, cmd: &[String]) {
+        if ok {
+            self.add(true, name);
+        } else {
+            self.add(false, format!("{name}\n{}", out.describe(cmd)));
+        }
+    }
 }
 
 fn main() {
@@ -243,6 +252,7 @@ struct Job {
 }
 
 fn onboard(o: &Options) -> Result<bool, String> {
+    let mut probes: Vec<(Target, qemu::Probe)> = Vec::new();
     for t in &o.targets {
         if !have(t.qemu) {
             return Err(format!(
@@ -251,14 +261,42 @@ fn onboard(o: &Options) -> Result<bool, String> {
                 t.qemu
             ));
         }
+        let p = qemu::probe(t)?;
+        if !o.json {
+            eprintln!(
+                "{}: {}{}",
+                t.qemu,
+                p.version_line,
+                p.cpu_arg
+                    .as_ref()
+                    .map(|c| format!("; -cpu {c}"))
+                    .unwrap_or_default()
+            );
+        }
+        probes.push((*t, p));
     }
+    let probe_of = |t: &Target| -> &qemu::Probe {
+        &probes
+            .iter()
+            .find(|(pt, _)| pt == t)
+            .expect("every target was probed")
+            .1
+    };
     if o.build {
         for t in &o.targets {
             build(t)?;
         }
     }
-    // Longest first, so that two at a time finish together.
+    // The instruction-set check first, then the longest runs, so that two at a time finish
+    // together.
     let mut jobs = Vec::new();
+    for t in &o.targets {
+        jobs.push(Job {
+            target: *t,
+            bin: "isa-check".into(),
+            horizon: 0,
+        });
+    }
     for t in o.targets.iter().rev() {
         for &n in o.horizons.iter().rev() {
             jobs.push(Job {
@@ -277,6 +315,10 @@ fn onboard(o: &Options) -> Result<bool, String> {
             });
         }
     }
+    let commands: Vec<Vec<String>> = jobs
+        .iter()
+        .map(|j| qemu::command_line(&j.target, probe_of(&j.target), &elf_path(&j.target, &j.bin)))
+        .collect();
     let mut outputs: Vec<Option<qemu::RunOutput>> = (0..jobs.len()).map(|_| None).collect();
     let reports = qemu_dir().join("target").join("reports");
     std::fs::create_dir_all(&reports).map_err(|e| format!("{}: {e}", reports.display()))?;
@@ -284,12 +326,11 @@ fn onboard(o: &Options) -> Result<bool, String> {
     let mut next = 0;
     while next < jobs.len() || !running.is_empty() {
         while running.len() < o.jobs && next < jobs.len() {
-            let j = &jobs[next];
-            let cmd = qemu::command_line(&j.target, &elf_path(&j.target, &j.bin));
+            let cmd = &commands[next];
             if !o.json {
                 eprintln!("running: {}", cmd.join(" "));
             }
-            running.push((next, qemu::start(&cmd, o.timeout)?));
+            running.push((next, qemu::start(cmd, o.timeout)?));
             next += 1;
         }
         if let Some(pos) = running.iter_mut().position(|(_, r)| r.finished()) {
@@ -315,24 +356,34 @@ fn onboard(o: &Options) -> Result<bool, String> {
         if out.timed_out {
             checks.add(false, format!("{label}: finished within {:?}", o.timeout));
         }
-        if j.bin.starts_with("size-") {
-            checks.add(
-                out.status == Some(0),
-                format!("{label}: the controller alone builds and solves (exit 0)"),
+        if j.bin == "isa-check" {
+            for (ok, name) in &rep.checks {
+                checks.add(*ok, format!("{label}: {name}"));
+            }
+            let complete =
+                out.status == Some(0) && rep.closing.is_some_and(|(p, f)| p > 0 && f == 0);
+            checks.add_run(
+                complete,
+                format!("{label}: the core has the instruction set its figures are reported for"),
+                &out,
+                &commands[i],
             );
             continue;
         }
-        checks.add(
+        if j.bin.starts_with("size-") {
+            checks.add_run(
+                out.status == Some(0),
+                format!("{label}: the controller alone builds and solves (exit 0)"),
+                &out,
+                &commands[i],
+            );
+            continue;
+        }
+        checks.add_run(
             out.status == Some(0),
-            format!(
-                "{label}: exit status 0 ({:.1} s){}",
-                out.seconds,
-                if out.status == Some(0) {
-                    String::new()
-                } else {
-                    format!(", got {:?}; stderr: {}", out.status, out.stderr.trim())
-                }
-            ),
+            format!("{label}: exit status 0 ({:.1} s)", out.seconds),
+            &out,
+            &commands[i],
         );
         for (ok, name) in &rep.checks {
             checks.add(*ok, format!("{label}: {name}"));
@@ -349,8 +400,17 @@ fn onboard(o: &Options) -> Result<bool, String> {
                 h
             }
         };
-        let row = make_row(j, &rep, &host, &mut checks)?;
-        rows.push(row);
+        match make_row(j, &rep, &host, probe_of(&j.target), &mut checks) {
+            Ok(row) => rows.push(row),
+            // An incomplete report: say what QEMU did, not only which key is missing.
+            Err(e) => checks.add(
+                false,
+                format!(
+                    "{label}: a complete report ({e})\n{}",
+                    out.describe(&commands[i])
+                ),
+            ),
+        }
     }
     rows.sort_by_key(|r| {
         (
@@ -406,7 +466,13 @@ fn onboard(o: &Options) -> Result<bool, String> {
     Ok(failed == 0)
 }
 
-fn make_row(j: &Job, rep: &Report, host: &Host, checks: &mut Checks) -> Result<Value, String> {
+fn make_row(
+    j: &Job,
+    rep: &Report,
+    host: &Host,
+    emu: &qemu::Probe,
+    checks: &mut Checks,
+) -> Result<Value, String> {
     let label = format!("{} N={}", j.target.short, j.horizon);
     let need = |k: &str| rep.u(k).ok_or(format!("{label}: report lacks {k}"));
     let needf = |k: &str| rep.f(k).ok_or(format!("{label}: report lacks {k}"));
@@ -537,6 +603,8 @@ fn make_row(j: &Job, rep: &Report, host: &Host, checks: &mut Checks) -> Result<V
         "hover_rmse_host_f64_m": host.hover_rmse_f64,
         "hover_settled_err_host_f64_m": host.hover_settled_f64,
         "steps": g("steps"),
+        "qemu": emu.version_line,
+        "qemu_cpu": emu.cpu_arg,
         "counter": if j.target == CORTEX_M4F { "TIM2 CNT, -icount shift=0" } else { "minstret, -icount shift=0" },
         "calibration": cal,
         "breakdown_instr": bd,
@@ -582,6 +650,21 @@ fn print_table(rows: &[Value], cf: Option<&cfoot::Measured>) {
         "(instructions: medians over the 20 s helix, max over helix and hover; RAM: the \
          controller's statics; stack: deepest RTI step; flash: the controller alone)"
     );
+    let mut seen: Vec<&str> = Vec::new();
+    for r in rows {
+        let t = r["target"].as_str().unwrap_or("");
+        if !seen.contains(&t) {
+            seen.push(t);
+            println!(
+                "{t}: {}{}",
+                r["qemu"].as_str().unwrap_or("?"),
+                r["qemu_cpu"]
+                    .as_str()
+                    .map(|c| format!(", -cpu {c}"))
+                    .unwrap_or_default()
+            );
+        }
+    }
     for r in rows {
         let b = &r["breakdown_instr"];
         let u = |k: &str| b[k].as_u64().unwrap_or(0);

@@ -20,6 +20,7 @@
 #![allow(clippy::deref_addrof, clippy::needless_range_loop)]
 
 mod breakdown;
+pub mod isa;
 pub mod out;
 pub mod probe;
 mod rt;
@@ -28,7 +29,7 @@ pub mod semihosting;
 use core::mem::MaybeUninit;
 use nanompc_onboard::closed_loop::{self, median_u32};
 use nanompc_onboard::{OnboardConfig, OnboardNmpc, Scenario, StepCost};
-use out::{Line, kf, kv};
+use out::{Checks, Line, kf, kv};
 
 /// The controller type of the programs: the onboard NMPC over a `static` buffer.
 pub type Controller = OnboardNmpc<&'static mut [f32]>;
@@ -42,23 +43,6 @@ static mut COST_REF: [u32; MAX_STEPS] = [0; MAX_STEPS];
 static mut COST_PREP: [u32; MAX_STEPS] = [0; MAX_STEPS];
 static mut COST_FB: [u32; MAX_STEPS] = [0; MAX_STEPS];
 static mut COST_RTI: [u32; MAX_STEPS] = [0; MAX_STEPS];
-
-struct Checks {
-    passed: u32,
-    failed: u32,
-}
-
-impl Checks {
-    fn check(&mut self, ok: bool, name: &str) {
-        if ok {
-            self.passed += 1;
-            Line::new().s("ok - ").s(name).end();
-        } else {
-            self.failed += 1;
-            Line::new().s("FAIL - ").s(name).end();
-        }
-    }
-}
 
 /// Builds the controller straight into its static slot, as the firmware's task init does; never
 /// inlined, so its stack use is measured below the caller's frame.
@@ -259,13 +243,7 @@ pub unsafe fn program(n: usize, buf: *mut f32, len: usize) -> ! {
     breakdown::run(&cfg, buf, len);
     kf("dt_s", cfg.dt_s());
     kv("stack_total_bytes", whole.measure_all() as u64);
-    Line::new()
-        .u(checks.passed as u64)
-        .s(" passed, ")
-        .u(checks.failed as u64)
-        .s(" failed")
-        .end();
-    semihosting::exit(checks.failed == 0)
+    checks.finish()
 }
 
 /// The controller alone, for its flash and RAM: builds it in its static slot and runs one RTI

@@ -87,3 +87,36 @@ pub fn kv(key: &str, v: u64) {
 pub fn kf(key: &str, v: f32) {
     Line::new().s("@ ").s(key).s(" ").x(v.to_bits()).end();
 }
+
+/// `ok`/`FAIL` lines and the closing `N passed, N failed`.
+#[derive(Default)]
+pub struct Checks {
+    /// Checks passed so far.
+    pub passed: u32,
+    /// Checks failed so far.
+    pub failed: u32,
+}
+
+impl Checks {
+    /// Prints one check.
+    pub fn check(&mut self, ok: bool, name: &str) {
+        if ok {
+            self.passed += 1;
+            Line::new().s("ok - ").s(name).end();
+        } else {
+            self.failed += 1;
+            Line::new().s("FAIL - ").s(name).end();
+        }
+    }
+
+    /// Prints the closing line and stops the emulator: status 0 only if every check passed.
+    pub fn finish(self) -> ! {
+        Line::new()
+            .u(self.passed as u64)
+            .s(" passed, ")
+            .u(self.failed as u64)
+            .s(" failed")
+            .end();
+        crate::semihosting::exit(self.failed == 0)
+    }
+}
