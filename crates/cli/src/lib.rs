@@ -15,6 +15,7 @@ pub mod bench;
 pub mod campaign;
 pub mod config;
 pub mod error;
+pub mod firmware;
 pub mod outputs;
 pub mod paper;
 pub mod progress;
@@ -66,6 +67,9 @@ pub enum Cmd {
     Sweep(campaign::SweepArgs),
     /// Combine the CSV files of sweep shards into the result of one unsharded sweep.
     SweepMerge(campaign::SweepMergeArgs),
+    /// The Crazyflie firmware's own code, compiled for the host from a checkout: check it,
+    /// record golden traces.
+    Firmware(firmware::FirmwareArgs),
 }
 
 /// `--plant`.
@@ -259,6 +263,7 @@ pub fn execute(cli: &Cli, ctx: &mut Ctx<'_>) -> Result<(), CliError> {
         Cmd::Compare(a) => campaign::cmd_compare(a, ctx),
         Cmd::Sweep(a) => campaign::cmd_sweep(a, ctx),
         Cmd::SweepMerge(a) => campaign::cmd_sweep_merge(a, ctx),
+        Cmd::Firmware(a) => firmware::cmd_firmware(a, ctx),
     }
 }
 

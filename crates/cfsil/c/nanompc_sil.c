@@ -1,0 +1,198 @@
+/*
+ * nanompc's host-side entry points into a user's crazyflie-firmware checkout.
+ *
+ * This file is nanompc's own. It is compiled together with the firmware's sources (the list in
+ * crates/cfsil/src/build.rs, the same set the firmware's bindings/setup.py compiles for the host)
+ * into one shared library, which nanompc loads at run time. Nothing of the firmware is copied:
+ * its headers and sources are read from the user's tree.
+ *
+ * The firmware's structs (setpoint_t, state_t, sensorData_t, control_t) cross this interface as
+ * they are: the library is compiled with -fshort-enums, so they have the layout arm-none-eabi-gcc
+ * gives them on the Crazyflie, which nanompc's Rust mirrors (firmware/cf-oot/src/types.rs)
+ * assert. The static asserts below stop the build with a clear message if a checkout's structs
+ * differ from those mirrors.
+ *
+ * Every function is prefixed nsil_. Controllers with a `self` struct use one static instance
+ * each: a loaded library is one vehicle's firmware.
+ */
+#include <stddef.h>
+#include <stdint.h>
+#include <stdbool.h>
+#include <string.h>
+
+#include "stabilizer_types.h"
+#include "controller_pid.h"
+#include "controller_mellinger.h"
+#include "controller_brescianini.h"
+#include "controller_lee.h"
+#include "power_distribution.h"
+#include "pid.h"
+#include "filter.h"
+#include "platform_defaults.h"
+
+#define NSIL_API_VERSION 1u
+
+_Static_assert(sizeof(setpoint_t) == 128, "setpoint_t is not the 128 bytes nanompc mirrors");
+_Static_assert(sizeof(state_t) == 80, "state_t is not the 80 bytes nanompc mirrors");
+_Static_assert(sizeof(sensorData_t) == 56, "sensorData_t is not the 56 bytes nanompc mirrors");
+_Static_assert(sizeof(control_t) == 20, "control_t is not the 20 bytes nanompc mirrors");
+_Static_assert(offsetof(control_t, controlMode) == 16, "control_t.controlMode moved");
+_Static_assert(offsetof(setpoint_t, mode) == 121, "setpoint_t.mode moved");
+_Static_assert(offsetof(setpoint_t, thrust) == 52, "setpoint_t.thrust moved");
+_Static_assert(offsetof(state_t, position) == 32, "state_t.position moved");
+_Static_assert(sizeof(motors_thrust_uncapped_t) == 16, "motors_thrust_uncapped_t changed");
+_Static_assert(sizeof(motors_thrust_pwm_t) == 8, "motors_thrust_pwm_t changed");
+
+/* The firmware's assertion handler (cfassert.c is not compiled for the host): count and remember
+ * the last one, so that the host can report it instead of the process dying. */
+static volatile uint32_t assert_count;
+static char assert_where[160];
+
+void assertFail(char *exp, char *file, int line)
+{
+  (void)exp;
+  assert_count++;
+  size_t n = 0;
+  for (const char *s = file; s && *s && n + 1 < sizeof(assert_where); s++) {
+    assert_where[n++] = *s;
+  }
+  assert_where[n] = 0;
+  (void)line;
+}
+
+uint32_t nsil_api_version(void) { return NSIL_API_VERSION; }
+
+uint32_t nsil_assert_count(const char **where)
+{
+  if (where) {
+    *where = assert_where;
+  }
+  return assert_count;
+}
+
+/* Sizes and offsets the Rust side checks again at load time, in this order. */
+void nsil_layout(uint32_t out[8])
+{
+  out[0] = sizeof(setpoint_t);
+  out[1] = sizeof(state_t);
+  out[2] = sizeof(sensorData_t);
+  out[3] = sizeof(control_t);
+  out[4] = offsetof(control_t, controlMode);
+  out[5] = offsetof(setpoint_t, mode);
+  out[6] = offsetof(state_t, velocity);
+  out[7] = offsetof(sensorData_t, interruptTimestamp);
+}
+
+/* The platform's constants as this checkout defines them, in this order. */
+void nsil_constants(double out[12])
+{
+  out[0] = THRUST_MIN;
+  out[1] = THRUST_MAX;
+  out[2] = THRUST2TORQUE;
+  out[3] = ARM_LENGTH;
+  out[4] = CF_MASS;
+  out[5] = VMOTOR2THRUST0;
+  out[6] = VMOTOR2THRUST1;
+  out[7] = VMOTOR2THRUST2;
+  out[8] = VMOTOR2THRUST3;
+  out[9] = RATE_MAIN_LOOP;
+  out[10] = ATTITUDE_RATE;
+  out[11] = POSITION_RATE;
+}
+
+/* The rate-loop gains of this checkout's platform defaults, in this order: roll kp ki kd ilimit,
+ * pitch kp ki kd ilimit, yaw kp ki kd ilimit, then yaw attitude kp ki kd ilimit. */
+void nsil_rate_gains(double out[16])
+{
+  const double v[16] = {
+    PID_ROLL_RATE_KP, PID_ROLL_RATE_KI, PID_ROLL_RATE_KD, PID_ROLL_RATE_INTEGRATION_LIMIT,
+    PID_PITCH_RATE_KP, PID_PITCH_RATE_KI, PID_PITCH_RATE_KD, PID_PITCH_RATE_INTEGRATION_LIMIT,
+    PID_YAW_RATE_KP, PID_YAW_RATE_KI, PID_YAW_RATE_KD, PID_YAW_RATE_INTEGRATION_LIMIT,
+    PID_YAW_KP, PID_YAW_KI, PID_YAW_KD, PID_YAW_INTEGRATION_LIMIT,
+  };
+  memcpy(out, v, sizeof(v));
+}
+
+/* One PID axis (pid.c): storage is the caller's, nsil_pid_size() bytes, 8-byte aligned. */
+size_t nsil_pid_size(void) { return sizeof(PidObject); }
+
+void nsil_pid_init(void *p, float kp, float ki, float kd, float kff, float dt, float sampling_hz,
+                   float cutoff_hz, int enable_d_filter, float i_limit, float output_limit)
+{
+  PidObject *pid = (PidObject *)p;
+  memset(pid, 0, sizeof(*pid));
+  pidInit(pid, 0.0f, kp, ki, kd, kff, dt, sampling_hz, cutoff_hz, enable_d_filter != 0);
+  pidSetIntegralLimit(pid, i_limit);
+  pid->outputLimit = output_limit;
+}
+
+void nsil_pid_reset(void *p, float actual) { pidReset((PidObject *)p, actual); }
+
+float nsil_pid_update(void *p, float desired, float measured, int is_yaw_angle)
+{
+  PidObject *pid = (PidObject *)p;
+  pidSetDesired(pid, desired);
+  return pidUpdate(pid, measured, is_yaw_angle != 0);
+}
+
+/* The 2nd-order low-pass (filter.c), as the sensor drivers use it on the gyro. */
+size_t nsil_lpf2p_size(void) { return sizeof(lpf2pData); }
+
+void nsil_lpf2p_init(void *p, float sample_hz, float cutoff_hz)
+{
+  memset(p, 0, sizeof(lpf2pData));
+  lpf2pInit((lpf2pData *)p, sample_hz, cutoff_hz);
+}
+
+float nsil_lpf2p_apply(void *p, float x) { return lpf2pApply((lpf2pData *)p, x); }
+
+/* The firmware's controllers, by the numbers of its ControllerType enum's order of registration:
+ * 1 PID, 2 Mellinger, 3 INDI is not host-compiled, 4 Brescianini, 5 Lee. */
+enum { NSIL_PID = 1, NSIL_MELLINGER = 2, NSIL_BRESCIANINI = 4, NSIL_LEE = 5 };
+
+static controllerMellinger_t mellinger;
+static controllerLee_t lee;
+
+int nsil_controller_init(int which)
+{
+  switch (which) {
+  case NSIL_PID: controllerPidInit(); return 0;
+  case NSIL_MELLINGER: controllerMellingerInit(&mellinger); return 0;
+  case NSIL_BRESCIANINI: controllerBrescianiniInit(); return 0;
+  case NSIL_LEE: controllerLeeInit(&lee); return 0;
+  default: return -1;
+  }
+}
+
+int nsil_controller(int which, control_t *control, const setpoint_t *setpoint,
+                    const sensorData_t *sensors, const state_t *state, uint32_t tick)
+{
+  switch (which) {
+  case NSIL_PID: controllerPid(control, setpoint, sensors, state, tick); return 0;
+  case NSIL_MELLINGER: controllerMellinger(&mellinger, control, setpoint, sensors, state, tick); return 0;
+  case NSIL_BRESCIANINI: controllerBrescianini(control, setpoint, sensors, state, tick); return 0;
+  case NSIL_LEE: controllerLee(&lee, control, setpoint, sensors, state, tick); return 0;
+  default: return -1;
+  }
+}
+
+/* Power distribution (power_distribution_quadrotor.c): control -> uncapped motor thrusts, then the
+ * cap of the highest motor at UINT16_MAX (returns whether it capped). The battery compensation
+ * between the two (motors.c) is a driver function; nanompc models it from nsil_constants(). */
+void nsil_power_distribution(const control_t *control, int32_t uncapped[4])
+{
+  motors_thrust_uncapped_t m;
+  memset(&m, 0, sizeof(m));
+  powerDistribution(control, &m);
+  memcpy(uncapped, m.list, sizeof(m.list));
+}
+
+int nsil_power_cap(const int32_t uncapped[4], uint16_t pwm[4])
+{
+  motors_thrust_uncapped_t m;
+  motors_thrust_pwm_t out;
+  memcpy(m.list, uncapped, sizeof(m.list));
+  bool capped = powerDistributionCap(&m, &out);
+  memcpy(pwm, out.list, sizeof(out.list));
+  return capped ? 1 : 0;
+}

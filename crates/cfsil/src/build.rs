@@ -1,0 +1,192 @@
+//! Compiling the firmware's sources and nanompc's entry points into one host library.
+//!
+//! The source list, include directories and flags follow the firmware's own host build
+//! (`bindings/setup.py`, `make bindings_python`), which is known to compile on a host, with two
+//! changes: `-fshort-enums`, so that the firmware's structs have the Crazyflie's layout (see
+//! `c/nanompc_sil.c`), and the Kalman core's position measurement model (`mm_position.c`), which
+//! the bindings leave out. The system C compiler (`cc`, or `$CC`) builds it once per checkout
+//! state into a cache folder; a later run with the same checkout, sources and entry points reuses
+//! it.
+
+use crate::Error;
+use crate::tree::FirmwareTree;
+use std::path::{Path, PathBuf};
+
+/// nanompc's entry points, compiled with the firmware's sources.
+pub const SHIM_C: &str = include_str!("../c/nanompc_sil.c");
+
+/// The firmware's sources nanompc compiles, relative to the checkout.
+pub const SOURCES: &[&str] = &[
+    "src/modules/src/pptraj.c",
+    "src/modules/src/pptraj_compressed.c",
+    "src/modules/src/planner.c",
+    "src/modules/src/power_distribution_quadrotor.c",
+    "src/modules/src/controller/controller_pid.c",
+    "src/modules/src/controller/position_controller_pid.c",
+    "src/modules/src/controller/attitude_pid_controller.c",
+    "src/modules/src/controller/controller_mellinger.c",
+    "src/modules/src/controller/controller_brescianini.c",
+    "src/modules/src/controller/controller_lee.c",
+    "src/utils/src/pid.c",
+    "src/utils/src/filter.c",
+    "src/utils/src/num.c",
+    "src/modules/src/kalman_core/kalman_core.c",
+    "src/modules/src/kalman_core/mm_position.c",
+    "src/modules/src/kalman_core/mm_pose.c",
+    "src/modules/src/kalman_core/mm_tof.c",
+    "src/modules/src/kalman_core/mm_flow.c",
+    "src/modules/src/kalman_core/mm_distance.c",
+    "src/modules/src/kalman_core/mm_tdoa.c",
+    "src/modules/src/outlierfilter/outlierFilterTdoa.c",
+    "vendor/CMSIS/CMSIS/DSP/Source/BasicMathFunctions/arm_add_f32.c",
+    "vendor/CMSIS/CMSIS/DSP/Source/BasicMathFunctions/arm_dot_prod_f32.c",
+    "vendor/CMSIS/CMSIS/DSP/Source/BasicMathFunctions/arm_scale_f32.c",
+    "vendor/CMSIS/CMSIS/DSP/Source/BasicMathFunctions/arm_sub_f32.c",
+    "vendor/CMSIS/CMSIS/DSP/Source/CommonTables/arm_common_tables.c",
+    "vendor/CMSIS/CMSIS/DSP/Source/FastMathFunctions/arm_cos_f32.c",
+    "vendor/CMSIS/CMSIS/DSP/Source/FastMathFunctions/arm_sin_f32.c",
+    "vendor/CMSIS/CMSIS/DSP/Source/StatisticsFunctions/arm_power_f32.c",
+    "vendor/CMSIS/CMSIS/DSP/Source/MatrixFunctions/arm_mat_mult_f32.c",
+    "vendor/CMSIS/CMSIS/DSP/Source/MatrixFunctions/arm_mat_scale_f32.c",
+    "vendor/CMSIS/CMSIS/DSP/Source/MatrixFunctions/arm_mat_trans_f32.c",
+];
+
+/// Include directories, relative to the checkout, in the bindings' order.
+pub const INCLUDES: &[&str] = &[
+    "src/modules/interface",
+    "src/modules/interface/controller",
+    "src/modules/interface/kalman_core",
+    "src/modules/interface/outlierfilter",
+    "src/hal/interface",
+    "src/utils/interface/lighthouse",
+    "src/utils/interface",
+    "build/include/generated",
+    "src/config",
+    "src/drivers/interface",
+    "src/platform/interface",
+    "vendor/CMSIS/CMSIS/DSP/Include",
+    "vendor/CMSIS/CMSIS/Core/Include",
+];
+
+/// Compiler flags: the bindings' (`UNIT_TEST_MODE` stubs out parameters, logs and event
+/// triggers), position-independent code for a shared library, and short enums.
+pub const FLAGS: &[&str] = &[
+    "-O2",
+    "-fPIC",
+    "-shared",
+    "-fshort-enums",
+    "-fno-strict-aliasing",
+    "-Wno-address-of-packed-member",
+    "-DUNIT_TEST_MODE",
+];
+
+/// The folder that holds built libraries: `$NANOMPC_CACHE_DIR`, else `$XDG_CACHE_HOME/nanompc`,
+/// else `~/.cache/nanompc`, else the system's temporary folder.
+pub fn cache_root() -> PathBuf {
+    let var = |k: &str| {
+        std::env::var_os(k)
+            .filter(|v| !v.is_empty())
+            .map(PathBuf::from)
+    };
+    var("NANOMPC_CACHE_DIR")
+        .or_else(|| var("XDG_CACHE_HOME").map(|d| d.join("nanompc")))
+        .or_else(|| var("HOME").map(|d| d.join(".cache").join("nanompc")))
+        .unwrap_or_else(|| std::env::temp_dir().join("nanompc"))
+}
+
+/// 64-bit FNV-1a, for cache keys.
+fn fnv(h: &mut u64, bytes: &[u8]) {
+    for b in bytes {
+        *h ^= *b as u64;
+        *h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+}
+
+/// The cache key of a build: the entry points, the flags, and every source's and the generated
+/// configuration's path, size and modification time.
+fn cache_key(tree: &FirmwareTree) -> String {
+    let mut h = 0xcbf2_9ce4_8422_2325u64;
+    fnv(&mut h, SHIM_C.as_bytes());
+    for f in FLAGS {
+        fnv(&mut h, f.as_bytes());
+    }
+    for f in SOURCES.iter().chain([&crate::tree::AUTOCONF]) {
+        fnv(&mut h, f.as_bytes());
+        if let Ok(m) = std::fs::metadata(tree.dir.join(f)) {
+            fnv(&mut h, &m.len().to_le_bytes());
+            if let Ok(t) = m.modified()
+                && let Ok(d) = t.duration_since(std::time::UNIX_EPOCH)
+            {
+                fnv(&mut h, &d.as_nanos().to_le_bytes());
+            }
+        }
+    }
+    format!("{}-{h:016x}", tree.commit_label())
+}
+
+/// The compiler command for `tree`, writing `out` (the shim's source at `shim`).
+pub fn command(tree: &FirmwareTree, shim: &Path, out: &Path) -> Vec<String> {
+    let cc = std::env::var("CC")
+        .ok()
+        .filter(|c| !c.is_empty())
+        .unwrap_or_else(|| "cc".into());
+    let mut v = vec![cc];
+    v.extend(FLAGS.iter().map(|s| s.to_string()));
+    for i in INCLUDES {
+        v.push(format!("-I{}", tree.dir.join(i).display()));
+    }
+    v.push(shim.display().to_string());
+    for s in SOURCES {
+        v.push(tree.dir.join(s).display().to_string());
+    }
+    v.push("-lm".into());
+    v.push("-o".into());
+    v.push(out.display().to_string());
+    v
+}
+
+/// The library for `tree`: built now, or taken from the cache.
+pub fn library(tree: &FirmwareTree) -> Result<PathBuf, Error> {
+    let dir = cache_root().join("cfsil").join(cache_key(tree));
+    let lib = dir.join("libnanompc_cffw.so");
+    if lib.is_file() {
+        return Ok(lib);
+    }
+    std::fs::create_dir_all(&dir).map_err(|e| Error::Io {
+        path: dir.clone(),
+        err: e.to_string(),
+    })?;
+    let shim = dir.join("nanompc_sil.c");
+    std::fs::write(&shim, SHIM_C).map_err(|e| Error::Io {
+        path: shim.clone(),
+        err: e.to_string(),
+    })?;
+    // Build under a temporary name and rename, so that an interrupted build is never taken.
+    let partial = dir.join(format!("partial-{}.so", std::process::id()));
+    let cmd = command(tree, &shim, &partial);
+    let out = std::process::Command::new(&cmd[0])
+        .args(&cmd[1..])
+        .output()
+        .map_err(|e| Error::Compiler {
+            command: cmd[0].clone(),
+            err: e.to_string(),
+        })?;
+    if !out.status.success() {
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        let errors: Vec<&str> = stderr
+            .lines()
+            .filter(|l| l.contains("error"))
+            .take(12)
+            .collect();
+        return Err(Error::CompileFailed {
+            dir: tree.dir.clone(),
+            command: cmd.join(" "),
+            errors: errors.join("\n"),
+        });
+    }
+    std::fs::rename(&partial, &lib).map_err(|e| Error::Io {
+        path: lib.clone(),
+        err: e.to_string(),
+    })?;
+    Ok(lib)
+}

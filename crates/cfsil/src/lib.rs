@@ -1,0 +1,499 @@
+//! # nanompc-cfsil: the Crazyflie firmware's own code in the loop
+//!
+//! The user brings a crazyflie-firmware checkout (`--cf-firmware DIR`, `CRAZYFLIE_FIRMWARE`, or
+//! a config key; [`tree::FirmwareTree::locate`]). nanompc compiles the firmware's controllers,
+//! PID, filters, power distribution, planner and Kalman core for the host together with its own
+//! entry points (`c/nanompc_sil.c`), with the system C compiler, into a shared library in a cache
+//! folder ([`build`]), loads it ([`Firmware::load`]) and calls it through the firmware's own
+//! structs, which cross the interface with the Crazyflie's layout (`nanompc_cf::types`).
+//! Nothing of the firmware is part of nanompc.
+//!
+//! What the library gives:
+//! - [`Pid`]: one `PidObject` axis of `pid.c`;
+//! - [`Lpf2p`]: the 2nd-order low-pass of `filter.c` (the gyro's, at 1 kHz and 80 Hz);
+//! - [`Firmware::controller_init`] / [`Firmware::controller`]: the PID, Mellinger, Brescianini
+//!   and Lee controllers, one instance each per loaded library;
+//! - [`Firmware::power_distribution`] and [`Firmware::power_cap`]: `control_t` to motor
+//!   commands;
+//! - [`Firmware::constants`]: the platform's thrust limits, motor curve and loop rates as the
+//!   checkout defines them.
+//!
+//! [`traces`] records the golden traces that the simulator's tests check its models against.
+
+pub mod build;
+pub mod traces;
+pub mod tree;
+
+use nanompc_cf::types::{Control, SensorData, Setpoint, State};
+use std::path::{Path, PathBuf};
+pub use tree::FirmwareTree;
+
+/// What can go wrong between a checkout and a loaded library.
+#[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
+pub enum Error {
+    /// No checkout was named.
+    NoCheckout,
+    /// The folder is not a crazyflie-firmware checkout.
+    NotACheckout {
+        /// The folder.
+        dir: PathBuf,
+        /// A file it lacks.
+        missing: String,
+        /// Where the folder came from.
+        from: String,
+    },
+    /// `make cf2_defconfig` has not been run in it.
+    NotConfigured {
+        /// The folder.
+        dir: PathBuf,
+    },
+    /// The C compiler could not be started.
+    Compiler {
+        /// The command.
+        command: String,
+        /// The system's message.
+        err: String,
+    },
+    /// The firmware's sources did not compile.
+    CompileFailed {
+        /// The checkout.
+        dir: PathBuf,
+        /// The whole command.
+        command: String,
+        /// The compiler's error lines.
+        errors: String,
+    },
+    /// The built library could not be loaded.
+    Load {
+        /// The library.
+        path: PathBuf,
+        /// The loader's message.
+        err: String,
+    },
+    /// The library's structs or interface version are not the ones nanompc mirrors.
+    Interface {
+        /// What differs.
+        what: String,
+    },
+    /// A file could not be written.
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The system's message.
+        err: String,
+    },
+}
+
+impl std::fmt::Display for Error {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Error::NoCheckout => write!(
+                f,
+                "the firmware-in-the-loop mode needs a crazyflie-firmware checkout: {}",
+                tree::HOW_TO_GET
+            ),
+            Error::NotACheckout { dir, missing, from } => write!(
+                f,
+                "{} (from {from}) is not a crazyflie-firmware checkout: it has no {missing}; {}",
+                dir.display(),
+                tree::HOW_TO_GET
+            ),
+            Error::NotConfigured { dir } => write!(
+                f,
+                "{} has no {}: run `make cf2_defconfig` in it first",
+                dir.display(),
+                tree::AUTOCONF
+            ),
+            Error::Compiler { command, err } => write!(
+                f,
+                "cannot run the C compiler `{command}` ({err}): install gcc (apt-get install gcc) or set CC"
+            ),
+            Error::CompileFailed {
+                dir,
+                command,
+                errors,
+            } => write!(
+                f,
+                "compiling the firmware at {} for the host failed:\n{errors}\ncommand: {command}",
+                dir.display()
+            ),
+            Error::Load { path, err } => write!(f, "cannot load {}: {err}", path.display()),
+            Error::Interface { what } => write!(f, "firmware interface mismatch: {what}"),
+            Error::Io { path, err } => write!(f, "{}: {err}", path.display()),
+        }
+    }
+}
+
+impl std::error::Error for Error {}
+
+/// The version of `c/nanompc_sil.c`'s interface this crate speaks.
+const API_VERSION: u32 = 1;
+
+/// The platform's constants as the checkout defines them (`platform_defaults*.h`,
+/// `stabilizer_types.h`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Constants {
+    /// `THRUST_MIN`: below it a motor is cut off (N per motor).
+    pub thrust_min_n: f64,
+    /// `THRUST_MAX`: full scale of the command (N per motor).
+    pub thrust_max_n: f64,
+    /// `THRUST2TORQUE` (m).
+    pub thrust_to_torque_m: f64,
+    /// `ARM_LENGTH` (m).
+    pub arm_length_m: f64,
+    /// `CF_MASS` (kg).
+    pub mass_kg: f64,
+    /// `VMOTOR2THRUST0..3`: thrust (N) as a cubic of the motor voltage (V).
+    pub vmotor_to_thrust: [f64; 4],
+    /// `RATE_MAIN_LOOP` (Hz).
+    pub main_loop_hz: f64,
+    /// `ATTITUDE_RATE` (Hz).
+    pub attitude_hz: f64,
+    /// `POSITION_RATE` (Hz).
+    pub position_hz: f64,
+}
+
+/// The firmware's controllers that compile for the host (`ControllerType` numbers).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ControllerKind {
+    /// `controller_pid.c`: cascaded PID.
+    Pid = 1,
+    /// `controller_mellinger.c`.
+    Mellinger = 2,
+    /// `controller_brescianini.c`.
+    Brescianini = 4,
+    /// `controller_lee.c`.
+    Lee = 5,
+}
+
+impl ControllerKind {
+    /// All of them.
+    pub const ALL: [ControllerKind; 4] = [
+        ControllerKind::Pid,
+        ControllerKind::Mellinger,
+        ControllerKind::Brescianini,
+        ControllerKind::Lee,
+    ];
+
+    /// The firmware's name.
+    pub fn name(self) -> &'static str {
+        match self {
+            ControllerKind::Pid => "pid",
+            ControllerKind::Mellinger => "mellinger",
+            ControllerKind::Brescianini => "brescianini",
+            ControllerKind::Lee => "lee",
+        }
+    }
+}
+
+type FnSize = unsafe extern "C" fn() -> usize;
+
+/// The library's entry points.
+#[derive(Clone, Copy)]
+struct Api {
+    assert_count: unsafe extern "C" fn(*mut *const std::ffi::c_char) -> u32,
+    pid_size: FnSize,
+    pid_init: unsafe extern "C" fn(*mut u8, f32, f32, f32, f32, f32, f32, f32, i32, f32, f32),
+    pid_reset: unsafe extern "C" fn(*mut u8, f32),
+    pid_update: unsafe extern "C" fn(*mut u8, f32, f32, i32) -> f32,
+    lpf2p_size: FnSize,
+    lpf2p_init: unsafe extern "C" fn(*mut u8, f32, f32),
+    lpf2p_apply: unsafe extern "C" fn(*mut u8, f32) -> f32,
+    controller_init: unsafe extern "C" fn(i32) -> i32,
+    controller: unsafe extern "C" fn(
+        i32,
+        *mut Control,
+        *const Setpoint,
+        *const SensorData,
+        *const State,
+        u32,
+    ) -> i32,
+    power_distribution: unsafe extern "C" fn(*const Control, *mut i32),
+    power_cap: unsafe extern "C" fn(*const i32, *mut u16) -> i32,
+}
+
+/// A checkout's firmware code, compiled and loaded.
+pub struct Firmware {
+    api: Api,
+    constants: Constants,
+    tree: FirmwareTree,
+    path: PathBuf,
+    // Last, so that it is dropped after everything that holds its function pointers.
+    _lib: libloading::Library,
+}
+
+impl std::fmt::Debug for Firmware {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Firmware")
+            .field("tree", &self.tree)
+            .field("path", &self.path)
+            .field("constants", &self.constants)
+            .finish()
+    }
+}
+
+impl Firmware {
+    /// Builds (or takes from the cache) and loads the library of `tree`.
+    pub fn load(tree: &FirmwareTree) -> Result<Self, Error> {
+        let path = build::library(tree)?;
+        Self::load_library(tree, &path)
+    }
+
+    /// Loads an already built library.
+    pub fn load_library(tree: &FirmwareTree, path: &Path) -> Result<Self, Error> {
+        let load_err = |e: libloading::Error| Error::Load {
+            path: path.to_path_buf(),
+            err: e.to_string(),
+        };
+        // SAFETY: the library is nanompc's own build of the firmware's sources and its entry
+        // points; loading it runs no constructors of its own.
+        let lib = unsafe { libloading::Library::new(path) }.map_err(load_err)?;
+        macro_rules! sym {
+            ($name:literal) => {
+                // SAFETY: each symbol is defined in c/nanompc_sil.c with exactly the signature
+                // of the field it is stored in.
+                *unsafe { lib.get(concat!($name, "\0").as_bytes()) }.map_err(load_err)?
+            };
+        }
+        let version: unsafe extern "C" fn() -> u32 = sym!("nsil_api_version");
+        // SAFETY: no arguments, returns a constant.
+        let v = unsafe { version() };
+        if v != API_VERSION {
+            return Err(Error::Interface {
+                what: format!(
+                    "{} speaks version {v}, nanompc {API_VERSION}",
+                    path.display()
+                ),
+            });
+        }
+        let layout: unsafe extern "C" fn(*mut u32) = sym!("nsil_layout");
+        let mut l = [0u32; 8];
+        // SAFETY: writes exactly 8 words.
+        unsafe { layout(l.as_mut_ptr()) };
+        let want = [
+            size_of::<Setpoint>(),
+            size_of::<State>(),
+            size_of::<SensorData>(),
+            size_of::<Control>(),
+            core::mem::offset_of!(Control, control_mode),
+            core::mem::offset_of!(Setpoint, mode),
+            core::mem::offset_of!(State, velocity),
+            core::mem::offset_of!(SensorData, interrupt_timestamp),
+        ];
+        for (i, (got, want)) in l.iter().zip(want).enumerate() {
+            if *got as usize != want {
+                return Err(Error::Interface {
+                    what: format!("layout word {i}: the firmware has {got}, nanompc {want}"),
+                });
+            }
+        }
+        let consts: unsafe extern "C" fn(*mut f64) = sym!("nsil_constants");
+        let mut c = [0f64; 12];
+        // SAFETY: writes exactly 12 doubles.
+        unsafe { consts(c.as_mut_ptr()) };
+        let api = Api {
+            assert_count: sym!("nsil_assert_count"),
+            pid_size: sym!("nsil_pid_size"),
+            pid_init: sym!("nsil_pid_init"),
+            pid_reset: sym!("nsil_pid_reset"),
+            pid_update: sym!("nsil_pid_update"),
+            lpf2p_size: sym!("nsil_lpf2p_size"),
+            lpf2p_init: sym!("nsil_lpf2p_init"),
+            lpf2p_apply: sym!("nsil_lpf2p_apply"),
+            controller_init: sym!("nsil_controller_init"),
+            controller: sym!("nsil_controller"),
+            power_distribution: sym!("nsil_power_distribution"),
+            power_cap: sym!("nsil_power_cap"),
+        };
+        Ok(Self {
+            api,
+            constants: Constants {
+                thrust_min_n: c[0],
+                thrust_max_n: c[1],
+                thrust_to_torque_m: c[2],
+                arm_length_m: c[3],
+                mass_kg: c[4],
+                vmotor_to_thrust: [c[5], c[6], c[7], c[8]],
+                main_loop_hz: c[9],
+                attitude_hz: c[10],
+                position_hz: c[11],
+            },
+            tree: tree.clone(),
+            path: path.to_path_buf(),
+            _lib: lib,
+        })
+    }
+
+    /// The checkout.
+    pub fn tree(&self) -> &FirmwareTree {
+        &self.tree
+    }
+
+    /// The loaded library's path.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The platform's constants.
+    pub fn constants(&self) -> Constants {
+        self.constants
+    }
+
+    /// How many firmware assertions have failed so far, and the file of the last one.
+    pub fn assertions_failed(&self) -> (u32, String) {
+        let mut p: *const std::ffi::c_char = std::ptr::null();
+        // SAFETY: writes a pointer to a NUL-terminated static buffer of the library.
+        let n = unsafe { (self.api.assert_count)(&mut p) };
+        let s = if p.is_null() {
+            String::new()
+        } else {
+            // SAFETY: the buffer is NUL-terminated (c/nanompc_sil.c) and lives as long as the
+            // library.
+            unsafe { std::ffi::CStr::from_ptr(p) }
+                .to_string_lossy()
+                .into_owned()
+        };
+        (n, s)
+    }
+
+    /// A new PID axis (`pidInit`, then the integral and output limits; 0 means none, as in
+    /// the firmware).
+    pub fn pid(&self, g: PidGains) -> Pid<'_> {
+        // SAFETY: returns sizeof(PidObject).
+        let n = unsafe { (self.api.pid_size)() };
+        let mut mem = vec![0u64; n.div_ceil(8)];
+        // SAFETY: `mem` holds at least sizeof(PidObject) bytes, 8-byte aligned.
+        unsafe {
+            (self.api.pid_init)(
+                mem.as_mut_ptr().cast(),
+                g.kp,
+                g.ki,
+                g.kd,
+                g.kff,
+                g.dt_s,
+                g.sampling_hz,
+                g.cutoff_hz,
+                i32::from(g.d_filter),
+                g.i_limit,
+                g.output_limit,
+            )
+        };
+        Pid { fw: self, mem }
+    }
+
+    /// A new 2nd-order low-pass at `sample_hz` with cut-off `cutoff_hz`.
+    pub fn lpf2p(&self, sample_hz: f32, cutoff_hz: f32) -> Lpf2p<'_> {
+        // SAFETY: returns sizeof(lpf2pData).
+        let n = unsafe { (self.api.lpf2p_size)() };
+        let mut mem = vec![0u64; n.div_ceil(8)];
+        // SAFETY: `mem` holds at least sizeof(lpf2pData) bytes, 8-byte aligned.
+        unsafe { (self.api.lpf2p_init)(mem.as_mut_ptr().cast(), sample_hz, cutoff_hz) };
+        Lpf2p { fw: self, mem }
+    }
+
+    /// Initialises a controller (its one instance in this library).
+    pub fn controller_init(&mut self, kind: ControllerKind) {
+        // SAFETY: a known controller number; the controllers' init functions take no input.
+        unsafe { (self.api.controller_init)(kind as i32) };
+    }
+
+    /// One stabilizer tick of a controller, as `stabilizer.c` calls it.
+    pub fn controller(
+        &mut self,
+        kind: ControllerKind,
+        control: &mut Control,
+        setpoint: &Setpoint,
+        sensors: &SensorData,
+        state: &State,
+        tick: u32,
+    ) {
+        // SAFETY: every pointer is to a live struct of the firmware's layout (checked at load).
+        unsafe { (self.api.controller)(kind as i32, control, setpoint, sensors, state, tick) };
+    }
+
+    /// `powerDistribution`: uncapped motor commands (0..65535 scale, may exceed it).
+    pub fn power_distribution(&self, control: &Control) -> [i32; 4] {
+        let mut m = [0i32; 4];
+        // SAFETY: reads one control_t, writes 4 words.
+        unsafe { (self.api.power_distribution)(control, m.as_mut_ptr()) };
+        m
+    }
+
+    /// `powerDistributionCap`: the commands with the highest capped at 65535 (the excess taken
+    /// from all four) and the idle thrust as the floor; and whether it capped.
+    pub fn power_cap(&self, uncapped: &[i32; 4]) -> ([u16; 4], bool) {
+        let mut pwm = [0u16; 4];
+        // SAFETY: reads 4 words, writes 4 half-words.
+        let c = unsafe { (self.api.power_cap)(uncapped.as_ptr(), pwm.as_mut_ptr()) };
+        (pwm, c != 0)
+    }
+}
+
+/// Gains and settings of one `PidObject`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PidGains {
+    /// Proportional gain.
+    pub kp: f32,
+    /// Integral gain.
+    pub ki: f32,
+    /// Derivative gain.
+    pub kd: f32,
+    /// Feed-forward gain.
+    pub kff: f32,
+    /// Update period (s).
+    pub dt_s: f32,
+    /// Sampling rate of the derivative filter (Hz).
+    pub sampling_hz: f32,
+    /// Cut-off of the derivative filter (Hz).
+    pub cutoff_hz: f32,
+    /// Whether the derivative is filtered.
+    pub d_filter: bool,
+    /// Integral limit (0: none).
+    pub i_limit: f32,
+    /// Output limit (0: none).
+    pub output_limit: f32,
+}
+
+/// One `PidObject` of the firmware.
+#[derive(Debug)]
+pub struct Pid<'a> {
+    fw: &'a Firmware,
+    mem: Vec<u64>,
+}
+
+impl Pid<'_> {
+    /// `pidSetDesired` then `pidUpdate`.
+    pub fn update(&mut self, desired: f32, measured: f32, is_yaw_angle: bool) -> f32 {
+        // SAFETY: `mem` is an initialised PidObject.
+        unsafe {
+            (self.fw.api.pid_update)(
+                self.mem.as_mut_ptr().cast(),
+                desired,
+                measured,
+                i32::from(is_yaw_angle),
+            )
+        }
+    }
+
+    /// `pidReset`.
+    pub fn reset(&mut self, actual: f32) {
+        // SAFETY: `mem` is an initialised PidObject.
+        unsafe { (self.fw.api.pid_reset)(self.mem.as_mut_ptr().cast(), actual) }
+    }
+}
+
+/// One `lpf2pData` of the firmware.
+#[derive(Debug)]
+pub struct Lpf2p<'a> {
+    fw: &'a Firmware,
+    mem: Vec<u64>,
+}
+
+impl Lpf2p<'_> {
+    /// `lpf2pApply`.
+    pub fn apply(&mut self, x: f32) -> f32 {
+        // SAFETY: `mem` is an initialised lpf2pData.
+        unsafe { (self.fw.api.lpf2p_apply)(self.mem.as_mut_ptr().cast(), x) }
+    }
+}
