@@ -14,7 +14,8 @@
 //! - `constants.csv`: the platform's thrust limits, motor curve and rates.
 
 use crate::{ControllerKind, Firmware};
-use nanompc_cf::types::{Control, SensorData, Setpoint, State, control_mode, mode};
+use nanompc_cf::convert::{RateCommand, rate_setpoint};
+use nanompc_cf::types::{Control, SensorData, Setpoint, State, control_mode};
 use std::fmt::Write as _;
 
 /// The command that regenerates the traces.
@@ -91,7 +92,11 @@ pub fn gyro_lpf(fw: &Firmware) -> Trace {
 /// pitch rate in the legacy frame), and the thrust on the legacy scale.
 fn rate_inputs(k: u32) -> ([f32; 3], f32) {
     let t = k as f32 / 1000.0;
-    let roll = if (k / 250).is_multiple_of(2) { 60.0 } else { -60.0 };
+    let roll = if (k / 250).is_multiple_of(2) {
+        60.0
+    } else {
+        -60.0
+    };
     let pitch = 40.0 * chirp(t, 0.5, 20.0, 3.0);
     let yaw = match (k / 400) % 3 {
         0 => 90.0,
@@ -151,19 +156,13 @@ pub fn rate_loop(fw: &mut Firmware) -> Trace {
     let alpha = 1.0 - (-1.0f32 / 20.0).exp(); // 20 ms lag at 1 kHz
     for k in 0..3000u32 {
         let (sp, thrust) = rate_inputs(k);
-        let mut setpoint = Setpoint {
-            thrust,
-            ..Setpoint::default()
+        let cmd = RateCommand {
+            thrust_cmd: thrust,
+            roll_dps: sp[0],
+            pitch_dps: sp[1],
+            yaw_dps: sp[2],
         };
-        setpoint.attitude_rate.roll = sp[0];
-        setpoint.attitude_rate.pitch = sp[1];
-        setpoint.attitude_rate.yaw = sp[2];
-        setpoint.mode.x = mode::DISABLE;
-        setpoint.mode.y = mode::DISABLE;
-        setpoint.mode.z = mode::DISABLE;
-        setpoint.mode.roll = mode::VELOCITY;
-        setpoint.mode.pitch = mode::VELOCITY;
-        setpoint.mode.yaw = mode::VELOCITY;
+        let mut setpoint = rate_setpoint(&Setpoint::default(), &cmd);
         setpoint.timestamp = k;
         for i in 0..3 {
             rate[i] += alpha * (sp[i] - rate[i]);

@@ -31,6 +31,7 @@ pub mod nmpc;
 pub mod obstacle_plant;
 pub mod plant;
 pub mod plant13;
+pub mod power;
 pub mod ranger;
 pub mod rate_loop;
 pub mod runner;

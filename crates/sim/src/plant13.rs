@@ -5,9 +5,13 @@
 //! ## One fine step (`1 / physics_hz`, default 0.5 ms)
 //! 1. The command `[T, w]` enters a ring buffer (actuation delay) and comes out
 //!    `actuation_delay_ms` later.
-//! 2. Every `physics_hz / rate_hz` steps the rate PID turns the delayed rate setpoint and the
-//!    gyro (true rates plus noise) into torques; the mixer allocates `[T, tau]` to four motor
-//!    setpoints within their limits ([`nanompc_quad::Mixer::allocate_saturated`]).
+//! 2. Every `physics_hz / gyro_hz` steps (1 kHz) the gyro (true rates plus noise) passes the
+//!    sensor driver's 80 Hz 2nd-order low-pass; every `physics_hz / rate_hz` steps (500 Hz) the
+//!    firmware's rate loop ([`crate::rate_loop`], `controller_pid.c` in rate mode, checked against
+//!    the firmware's code) turns the delayed rate setpoint, the filtered gyro and the yaw into
+//!    int16 commands, and the firmware's power distribution ([`crate::power`]) mixes them into
+//!    four motor forces: cut off below `THRUST_MIN`, the excess over the motors' maximum taken
+//!    from all four.
 //! 3. Each motor follows its setpoint through a first-order lag (exact discretisation); the thrust
 //!    it gives is that times the thrust mismatch and the battery factor.
 //! 4. The rigid body takes one RK4 step with the motors' mean thrust over the step, drag of the
@@ -27,8 +31,10 @@
 use crate::controller::Command;
 use crate::disturbance::{BatteryConfig, Mismatch, Rng, Wind, WindConfig, streams};
 use crate::plant::{Plant, State};
-use crate::rate_loop::{RateLoopConfig, RatePid};
+use crate::power::PowerConfig;
+use crate::rate_loop::{FirmwareRateLoop, Lpf2p, RateLoopConfig};
 use crate::sensors::{SensorConfig, SensorLink, Sensors};
+use nanompc_quad::attitude::euler_zyx;
 use nanompc_quad::rigid_body::tilt_rad;
 use nanompc_quad::{BodyInput, Mixer, RigidBody, RigidBodyParams, Vehicle};
 use serde::{Deserialize, Serialize};
@@ -65,12 +71,14 @@ pub struct DragConfig {
 }
 
 impl Default for DragConfig {
-    /// Foerster (2015): `K = diag(9.1785, 9.1785, 10.311) 1e-7 kg/rad` times the rotor speeds'
-    /// sum at hover (4 x 2100 rad/s): 7.7e-3, 7.7e-3, 8.7e-3 N s/m.
+    /// Foerster (2015): `K = diag(9.1785, 9.1785, 10.311) 1e-7 kg/rad` times the sum of the four
+    /// rotor speeds at hover. A 27 g Crazyflie 2.1 hovers at about 1,516 rad/s per rotor (from the
+    /// thrust coefficient 2.88e-8 N s^2: `sqrt(m g / (4 k_f))`; Bitcraze's rpm-to-thrust fit gives
+    /// about 1,744): 4 x 1,516 rad/s gives 5.57e-3, 5.57e-3, 6.25e-3 N s/m.
     fn default() -> Self {
         Self {
             enabled: false,
-            coeff_n_s_m: [7.7e-3, 7.7e-3, 8.7e-3],
+            coeff_n_s_m: [5.57e-3, 5.57e-3, 6.25e-3],
         }
     }
 }
@@ -112,6 +120,8 @@ pub struct PlantConfig {
     pub motor: MotorConfig,
     /// Rate loop.
     pub rate_loop: RateLoopConfig,
+    /// From the rate loop's commands to motor forces (the firmware's power distribution).
+    pub power: PowerConfig,
     /// Rotor drag.
     pub drag: DragConfig,
     /// Wind.
@@ -135,6 +145,7 @@ impl Default for PlantConfig {
             physics_hz: 2000.0,
             motor: MotorConfig::default(),
             rate_loop: RateLoopConfig::default(),
+            power: PowerConfig::default(),
             drag: DragConfig::default(),
             wind: WindConfig::default(),
             mismatch: Mismatch::default(),
@@ -189,9 +200,10 @@ impl PlantConfig {
         self.rate_loop
             .validate()
             .map_err(|s| PlantError(s.into()))?;
-        if self.rate_loop.rate_hz > self.physics_hz {
-            return e("rate_loop.rate_hz must not exceed physics_hz");
+        if self.rate_loop.rate_hz > self.physics_hz || self.rate_loop.gyro_hz > self.physics_hz {
+            return e("rate_loop.rate_hz and gyro_hz must not exceed physics_hz");
         }
+        self.power.validate().map_err(|s| PlantError(s.into()))?;
         self.sensors.validate().map_err(|s| PlantError(s.into()))?;
         let m = &self.mismatch;
         let scales = [
@@ -297,7 +309,12 @@ pub struct RealisticPlant {
     params: RigidBodyParams,
     /// The plant's mixer (nominal geometry: the mismatch is in mass, inertia and thrust).
     mixer: Mixer,
-    rate_pid: RatePid,
+    rate_loop: FirmwareRateLoop,
+    /// The sensor driver's gyro low-pass per axis, and its latest output (deg/s).
+    gyro_lpf: [Lpf2p; 3],
+    gyro_deg_s: [f32; 3],
+    /// Fine steps per gyro sample.
+    gyro_div: usize,
     /// Motor states, in commanded newtons (before the thrust mismatch and battery factor).
     motors: [f64; 4],
     motor_sp: [f64; 4],
@@ -346,6 +363,8 @@ impl RealisticPlant {
         let rate_div = ((cfg.physics_hz / cfg.rate_loop.rate_hz).round() as usize).max(1);
         let mut rl = cfg.rate_loop.clone();
         rl.rate_hz = cfg.physics_hz / rate_div as f64;
+        let gyro_div = ((cfg.physics_hz / cfg.rate_loop.gyro_hz).round() as usize).max(1);
+        let gyro_hz = cfg.physics_hz / gyro_div as f64;
         let on_ground = cfg.ground.enabled && initial.pos[2] <= 1e-9;
         let mut body = RigidBody {
             pos: initial.pos,
@@ -381,7 +400,10 @@ impl RealisticPlant {
             body,
             params,
             mixer,
-            rate_pid: RatePid::new(&rl, &mixer),
+            rate_loop: FirmwareRateLoop::new(&rl),
+            gyro_lpf: [Lpf2p::new(gyro_hz as f32, cfg.rate_loop.gyro_lpf_hz as f32); 3],
+            gyro_deg_s: [0.0; 3],
+            gyro_div,
             motors: [m0; 4],
             motor_sp: [m0; 4],
             cmd_ring,
@@ -476,29 +498,46 @@ impl RealisticPlant {
         } else {
             [0.0; 3]
         };
-        // 2. Rate loop and allocation.
+        // 2. The gyro through the sensor driver's low-pass; the rate loop and power distribution.
+        if self.tick.is_multiple_of(self.gyro_div as u64) {
+            let s = self.cfg.sensors.gyro_std_rad_s;
+            let noisy = self.cfg.sensors.noise && s > 0.0;
+            for i in 0..3 {
+                let w = self.body.rates[i]
+                    + if noisy {
+                        s * self.gyro_rng.normal()
+                    } else {
+                        0.0
+                    };
+                let d = w.to_degrees() as f32;
+                self.gyro_deg_s[i] = if self.cfg.rate_loop.gyro_lpf_hz > 0.0 {
+                    self.gyro_lpf[i].apply(d)
+                } else {
+                    d
+                };
+            }
+        }
         if self.tick.is_multiple_of(self.rate_div as u64) {
-            let torque = if self.cfg.rate_loop.enabled && !self.on_ground {
-                let s = self.cfg.sensors.gyro_std_rad_s;
-                let noisy = self.cfg.sensors.noise && s > 0.0;
-                let gyro: [f64; 3] = core::array::from_fn(|i| {
-                    self.body.rates[i]
-                        + if noisy {
-                            s * self.gyro_rng.normal()
-                        } else {
-                            0.0
-                        }
-                });
-                self.rate_pid.update(&rates_sp, &gyro)
+            let e = euler_zyx(self.body.quat);
+            let yaw_deg = e[2].to_degrees() as f32;
+            let thrust_cmd = self.cfg.power.thrust_command(thrust_sp);
+            let cmd = if self.cfg.rate_loop.enabled && !self.on_ground {
+                let sp = [
+                    rates_sp[0].to_degrees() as f32,
+                    -rates_sp[1].to_degrees() as f32,
+                    rates_sp[2].to_degrees() as f32,
+                ];
+                let att = [e[0].to_degrees() as f32, -e[1].to_degrees() as f32, yaw_deg];
+                self.rate_loop.update(sp, thrust_cmd, self.gyro_deg_s, att)
             } else {
-                self.rate_pid.reset();
-                [0.0; 3]
+                // On the ground (or without a rate loop) the motors carry the thrust alone.
+                self.rate_loop.reset(yaw_deg);
+                crate::rate_loop::LegacyCommand {
+                    thrust: thrust_cmd,
+                    ..Default::default()
+                }
             };
-            let a = self.mixer.allocate_saturated(&nanompc_quad::Wrench {
-                thrust_n: thrust_sp,
-                torque_n_m: torque,
-            });
-            self.motor_sp = a.thrusts_n;
+            self.motor_sp = self.cfg.power.motor_forces(&cmd, self.mixer.thrust_max_n);
         }
         self.tick += 1;
         // 3. Motors.

@@ -34,18 +34,19 @@ fn hover_is_an_equilibrium_with_lag_and_rate_loop() {
     let mut p = RealisticPlant::new(&quiet(), State::at_rest([0.0, 0.0, 1.0]), 1).unwrap();
     run(&mut p, &hover_cmd(), 2.0);
     let s = p.state();
-    // Equal motors at m g / 4 from the start: the only change is rounding, ~1e-16 per step over
-    // 4000 steps.
-    assert!((s.pos[2] - 1.0).abs() < 1e-9, "{:?}", s.pos);
+    // Equal motors from the start. The firmware's power distribution commands whole units of
+    // 0.12 / 65535 N per motor, so the hover thrust is short by less than one unit a motor: at
+    // most 4 x 1.83e-6 N / 27 g = 2.7e-4 m/s^2, 5.4e-4 m over 2 s. Measured: 1.7e-5 m.
+    assert!((s.pos[2] - 1.0).abs() < 1e-4, "{:?}", s.pos);
     assert!(s.rates.iter().all(|w| w.abs() < 1e-9));
     assert!(p.crash().is_none() && !p.on_ground());
 }
 
 #[test]
 fn rate_loop_and_motor_lag_responses() {
-    // A 1 rad/s roll-rate step: the firmware's gains with 25 ms motors reach 90 % within 40 ms
-    // (measured: 0.99 rad/s at 40 ms, overshoot to 1.13 at 60 ms from the integral), and settle
-    // within 5 % by 0.3 s.
+    // A 1 rad/s roll-rate step through the firmware's rate loop (derivative of the filtered gyro)
+    // with 25 ms motors. Measured: 1.085 rad/s at 40 ms, overshoot to 1.171 at 54 ms from the
+    // integral, 1.023 at 0.3 s.
     let mut p = RealisticPlant::new(&quiet(), State::at_rest([0.0, 0.0, 1.0]), 1).unwrap();
     let cmd = Command {
         thrust_n: V.hover_thrust_n(),
@@ -56,8 +57,8 @@ fn rate_loop_and_motor_lag_responses() {
         p.advance(&cmd, 0.002);
         w.push(p.state().rates[0]);
     }
-    assert!(w[19] > 0.9, "at 40 ms: {}", w[19]);
-    assert!(w.iter().all(|x| *x < 1.25), "overshoot");
+    assert!((w[19] - 1.085).abs() < 0.05, "at 40 ms: {}", w[19]);
+    assert!(w.iter().all(|x| *x < 1.22), "overshoot");
     assert!((w[149] - 1.0).abs() < 0.05, "at 0.3 s: {}", w[149]);
     // Motor lag alone (rate loop off): a thrust step reaches 1 - 1/e of its size after one time
     // constant (exact discretisation: to rounding, plus the 0.5 ms grid of the step).
@@ -72,7 +73,8 @@ fn rate_loop_and_motor_lag_responses() {
     p.advance(&up, 0.025);
     let total: f64 = p.motor_thrusts_n().iter().sum();
     let want = h + 0.1 * (1.0 - (-1.0f64).exp());
-    assert!((total - want).abs() < 1e-9, "{total} vs {want}");
+    // Exact to the command's quantisation: one unit, 1.83e-6 N, per motor (measured 7e-7 N).
+    assert!((total - want).abs() < 7.4e-6, "{total} vs {want}");
 }
 
 #[test]
@@ -179,8 +181,10 @@ fn measurement_latency_and_actuation_delay() {
         rates_rad_s: [0.0; 3],
     };
     p.advance(&up, 0.0195);
+    // Only the hover command's quantisation (under one 1.83e-6 N unit a motor: at most 5e-8 m
+    // in 19.5 ms) before the step arrives.
     assert!(
-        (p.state().pos[2] - 1.0).abs() < 1e-12,
+        (p.state().pos[2] - 1.0).abs() < 1e-7,
         "nothing before 20 ms"
     );
     p.advance(&up, 0.0205);
