@@ -29,6 +29,13 @@
 #include "pid.h"
 #include "filter.h"
 #include "platform_defaults.h"
+#include "kalman_core.h"
+#include "kalman_supervisor.h"
+#include "mm_position.h"
+#include "mm_tof.h"
+#include "mm_flow.h"
+#include "axis3fSubSampler.h"
+#include "physicalConstants.h"
 
 #define NSIL_API_VERSION 1u
 
@@ -196,3 +203,96 @@ int nsil_power_cap(const int32_t uncapped[4], uint16_t pwm[4])
   memcpy(pwm, out.list, sizeof(out.list));
   return capped ? 1 : 0;
 }
+
+/* The Kalman estimator as estimator_kalman.c runs it, once per 1 kHz stabilizer tick: the IMU
+ * samples are averaged into the prediction, which runs at 100 Hz; process noise is added every
+ * tick; the tick's measurements are applied; the state is finalized, checked against the
+ * supervisor's bounds (reset when outside) and externalized. One instance per library. */
+#define NSIL_PREDICT_INTERVAL_MS 10u
+
+static kalmanCoreData_t kalman;
+static kalmanCoreParams_t kalman_params;
+static Axis3fSubSampler_t acc_sub;
+static Axis3fSubSampler_t gyro_sub;
+static uint32_t next_prediction_ms;
+static Axis3f acc_latest;
+static Axis3f gyro_latest;
+static uint32_t kalman_resets;
+
+void nsil_kalman_init(const float pos[3], float yaw_rad, uint32_t now_ms)
+{
+  kalmanCoreDefaultParams(&kalman_params);
+  kalman_params.initialX = pos[0];
+  kalman_params.initialY = pos[1];
+  kalman_params.initialZ = pos[2];
+  kalman_params.initialYaw = yaw_rad;
+  kalmanCoreInit(&kalman, &kalman_params, now_ms);
+  axis3fSubSamplerInit(&acc_sub, GRAVITY_MAGNITUDE);
+  axis3fSubSamplerInit(&gyro_sub, DEG_TO_RAD);
+  next_prediction_ms = now_ms;
+  memset(&acc_latest, 0, sizeof(acc_latest));
+  memset(&gyro_latest, 0, sizeof(gyro_latest));
+}
+
+/* One IMU sample: acc in g, gyro in deg/s, body frame (as the sensor task queues them). */
+void nsil_kalman_imu(const Axis3f *acc_g, const Axis3f *gyro_deg_s)
+{
+  axis3fSubSamplerAccumulate(&acc_sub, acc_g);
+  axis3fSubSamplerAccumulate(&gyro_sub, gyro_deg_s);
+  acc_latest = *acc_g;
+  gyro_latest = *gyro_deg_s;
+}
+
+/* One estimator tick. Measurements: `pos` (motion capture, x y z in m, with std `pos_std`) when
+ * not NULL; `tof_m` (downward range, std `tof_std`) when >= 0; `flow` (accumulated pixels x, y
+ * over `flow_dt_s`, std `flow_std`) when not NULL. Writes the externalized state. */
+void nsil_kalman_step(uint32_t now_ms, int flying, const float *pos, float pos_std, float tof_m,
+                      float tof_std, const float *flow, float flow_dt_s, float flow_std,
+                      state_t *out)
+{
+  if (now_ms >= next_prediction_ms) {
+    axis3fSubSamplerFinalize(&acc_sub);
+    axis3fSubSamplerFinalize(&gyro_sub);
+    kalmanCorePredict(&kalman, &kalman_params, &acc_sub.subSample, &gyro_sub.subSample, now_ms,
+                      flying != 0);
+    next_prediction_ms = now_ms + NSIL_PREDICT_INTERVAL_MS;
+  }
+  kalmanCoreAddProcessNoise(&kalman, &kalman_params, now_ms);
+  if (pos) {
+    positionMeasurement_t m;
+    memset(&m, 0, sizeof(m));
+    m.x = pos[0];
+    m.y = pos[1];
+    m.z = pos[2];
+    m.stdDev = pos_std;
+    kalmanCoreUpdateWithPosition(&kalman, &m);
+  }
+  if (tof_m >= 0.0f) {
+    tofMeasurement_t m;
+    memset(&m, 0, sizeof(m));
+    m.timestamp = now_ms;
+    m.distance = tof_m;
+    m.stdDev = tof_std;
+    kalmanCoreUpdateWithTof(&kalman, &m);
+  }
+  if (flow) {
+    flowMeasurement_t m;
+    memset(&m, 0, sizeof(m));
+    m.timestamp = now_ms;
+    m.dpixelx = flow[0];
+    m.dpixely = flow[1];
+    m.stdDevX = flow_std;
+    m.stdDevY = flow_std;
+    m.dt = flow_dt_s;
+    kalmanCoreUpdateWithFlow(&kalman, &m, &gyro_latest);
+  }
+  kalmanCoreFinalize(&kalman);
+  if (!kalmanSupervisorIsStateWithinBounds(&kalman)) {
+    kalman_resets++;
+    float p[3] = {kalman_params.initialX, kalman_params.initialY, kalman_params.initialZ};
+    nsil_kalman_init(p, kalman_params.initialYaw, now_ms);
+  }
+  kalmanCoreExternalizeState(&kalman, out, &acc_latest);
+}
+
+uint32_t nsil_kalman_resets(void) { return kalman_resets; }

@@ -3,8 +3,8 @@
 //! The source list, include directories and flags follow the firmware's own host build
 //! (`bindings/setup.py`, `make bindings_python`), which is known to compile on a host, with two
 //! changes: `-fshort-enums`, so that the firmware's structs have the Crazyflie's layout (see
-//! `c/nanompc_sil.c`), and the Kalman core's position measurement model (`mm_position.c`), which
-//! the bindings leave out. The system C compiler (`cc`, or `$CC`) builds it once per checkout
+//! `c/nanompc_sil.c`), and the Kalman core's position measurement model and supervisor bounds
+//! (`mm_position.c`, `kalman_supervisor.c`), which the bindings leave out. The system C compiler (`cc`, or `$CC`) builds it once per checkout
 //! state into a cache folder; a later run with the same checkout, sources and entry points reuses
 //! it.
 
@@ -21,6 +21,8 @@ pub const SOURCES: &[&str] = &[
     "src/modules/src/pptraj_compressed.c",
     "src/modules/src/planner.c",
     "src/modules/src/power_distribution_quadrotor.c",
+    "src/modules/src/axis3fSubSampler.c",
+    "src/modules/src/kalman_supervisor.c",
     "src/modules/src/controller/controller_pid.c",
     "src/modules/src/controller/position_controller_pid.c",
     "src/modules/src/controller/attitude_pid_controller.c",

@@ -21,10 +21,12 @@
 //! [`traces`] records the golden traces that the simulator's tests check its models against.
 
 pub mod build;
+pub mod flight;
+pub mod stabilizer;
 pub mod traces;
 pub mod tree;
 
-use nanompc_cf::types::{Control, SensorData, Setpoint, State};
+use nanompc_cf::types::{Axis3f, Control, SensorData, Setpoint, State};
 use std::path::{Path, PathBuf};
 pub use tree::FirmwareTree;
 
@@ -211,6 +213,12 @@ struct Api {
     ) -> i32,
     power_distribution: unsafe extern "C" fn(*const Control, *mut i32),
     power_cap: unsafe extern "C" fn(*const i32, *mut u16) -> i32,
+    kalman_init: unsafe extern "C" fn(*const f32, f32, u32),
+    kalman_imu: unsafe extern "C" fn(*const Axis3f, *const Axis3f),
+    #[allow(clippy::type_complexity)]
+    kalman_step:
+        unsafe extern "C" fn(u32, i32, *const f32, f32, f32, f32, *const f32, f32, f32, *mut State),
+    kalman_resets: unsafe extern "C" fn() -> u32,
 }
 
 /// A checkout's firmware code, compiled and loaded.
@@ -234,10 +242,29 @@ impl std::fmt::Debug for Firmware {
 }
 
 impl Firmware {
-    /// Builds (or takes from the cache) and loads the library of `tree`.
+    /// Builds (or takes from the cache) and loads the library of `tree`. Loading the same
+    /// library twice in one process gives the same instance (the firmware's statics are shared):
+    /// use [`Firmware::load_instance`] for independent vehicles.
     pub fn load(tree: &FirmwareTree) -> Result<Self, Error> {
         let path = build::library(tree)?;
         Self::load_library(tree, &path)
+    }
+
+    /// A library of `tree` with statics of its own: the built library is copied to a file of
+    /// its own, loaded, and the copy removed (the loaded mapping stays). Vehicles flown at once
+    /// in one process (the threads of a sweep) each need one.
+    pub fn load_instance(tree: &FirmwareTree) -> Result<Self, Error> {
+        static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+        let path = build::library(tree)?;
+        let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let copy = path.with_file_name(format!("instance-{}-{n}.so", std::process::id()));
+        std::fs::copy(&path, &copy).map_err(|e| Error::Io {
+            path: copy.clone(),
+            err: e.to_string(),
+        })?;
+        let fw = Self::load_library(tree, &copy);
+        let _ = std::fs::remove_file(&copy);
+        fw
     }
 
     /// Loads an already built library.
@@ -305,6 +332,10 @@ impl Firmware {
             controller: sym!("nsil_controller"),
             power_distribution: sym!("nsil_power_distribution"),
             power_cap: sym!("nsil_power_cap"),
+            kalman_init: sym!("nsil_kalman_init"),
+            kalman_imu: sym!("nsil_kalman_imu"),
+            kalman_step: sym!("nsil_kalman_step"),
+            kalman_resets: sym!("nsil_kalman_resets"),
         };
         Ok(Self {
             api,
@@ -427,6 +458,72 @@ impl Firmware {
         // SAFETY: reads 4 words, writes 4 half-words.
         let c = unsafe { (self.api.power_cap)(uncapped.as_ptr(), pwm.as_mut_ptr()) };
         (pwm, c != 0)
+    }
+}
+
+/// One tick's measurements for the Kalman estimator.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Measurements {
+    /// Motion capture (external position), m, and its standard deviation.
+    pub position: Option<([f32; 3], f32)>,
+    /// Downward range (the Flow deck's ToF), m, and its standard deviation.
+    pub tof: Option<(f32, f32)>,
+    /// Optical flow: accumulated pixels x, y over `dt` s, and the standard deviation.
+    pub flow: Option<([f32; 2], f32, f32)>,
+}
+
+impl Firmware {
+    /// `kalmanCoreInit` at `pos` (m) and `yaw_rad`, with the default parameters.
+    pub fn kalman_init(&mut self, pos: [f32; 3], yaw_rad: f32, now_ms: u32) {
+        // SAFETY: reads 3 floats.
+        unsafe { (self.api.kalman_init)(pos.as_ptr(), yaw_rad, now_ms) }
+    }
+
+    /// Queues one IMU sample (acc in g, gyro in deg/s, body frame).
+    pub fn kalman_imu(&mut self, acc_g: [f32; 3], gyro_deg_s: [f32; 3]) {
+        let a = Axis3f {
+            x: acc_g[0],
+            y: acc_g[1],
+            z: acc_g[2],
+        };
+        let g = Axis3f {
+            x: gyro_deg_s[0],
+            y: gyro_deg_s[1],
+            z: gyro_deg_s[2],
+        };
+        // SAFETY: reads two Axis3f.
+        unsafe { (self.api.kalman_imu)(&a, &g) }
+    }
+
+    /// One estimator tick as `estimator_kalman.c` runs it (prediction at 100 Hz, process noise,
+    /// the measurements, finalize, bounds, externalize): the state estimate.
+    pub fn kalman_step(&mut self, now_ms: u32, flying: bool, m: &Measurements) -> State {
+        let mut out = State::default();
+        let pos = m.position.map(|p| p.0);
+        let flow = m.flow.map(|f| f.0);
+        // SAFETY: the optional pointers are to live arrays of 3 and 2 floats or null; writes one
+        // state_t.
+        unsafe {
+            (self.api.kalman_step)(
+                now_ms,
+                i32::from(flying),
+                pos.as_ref().map_or(std::ptr::null(), |p| p.as_ptr()),
+                m.position.map_or(0.0, |p| p.1),
+                m.tof.map_or(-1.0, |t| t.0),
+                m.tof.map_or(0.0, |t| t.1),
+                flow.as_ref().map_or(std::ptr::null(), |f| f.as_ptr()),
+                m.flow.map_or(0.0, |f| f.1),
+                m.flow.map_or(0.0, |f| f.2),
+                &mut out,
+            )
+        };
+        out
+    }
+
+    /// How often the estimate left the supervisor's bounds and was reset.
+    pub fn kalman_resets(&self) -> u32 {
+        // SAFETY: no arguments.
+        unsafe { (self.api.kalman_resets)() }
     }
 }
 

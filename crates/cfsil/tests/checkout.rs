@@ -68,3 +68,45 @@ fn a_checkout_reproduces_the_committed_traces() {
     }
     assert_eq!(fw.assertions_failed().0, 0);
 }
+
+/// With a checkout: the firmware-in-the-loop plant flies the hover with the host NMPC and with
+/// each of the firmware's controllers, without a crash, an assertion or an estimator reset.
+/// Bounds: 3x the settled errors measured at crazyflie-firmware 2a18fc29 (docs/realism.md).
+#[test]
+fn the_firmware_in_the_loop_plant_flies_the_hover() {
+    use nanompc_cfsil::ControllerKind;
+    use nanompc_cfsil::flight::{Flyer, fly};
+    use nanompc_cfsil::stabilizer::Positioning;
+    use nanompc_sim::plant13::PlantConfig;
+    let Some(dir) = std::env::var_os("CRAZYFLIE_FIRMWARE") else {
+        eprintln!(
+            "CRAZYFLIE_FIRMWARE not set: the checkout's own run is not part of this test run"
+        );
+        return;
+    };
+    let tree = FirmwareTree::open(Path::new(&dir)).unwrap();
+    for (flyer, settled_max_m) in [
+        (Flyer::HostNmpc, 0.0045),
+        (Flyer::Onboard(ControllerKind::Pid), 0.032),
+        (Flyer::Onboard(ControllerKind::Mellinger), 0.0144),
+    ] {
+        let f = fly(
+            flyer,
+            "hover",
+            &PlantConfig::default(),
+            Positioning::default(),
+            1,
+            &tree,
+        )
+        .unwrap();
+        let s = f.summary.metrics.rmse_pos_settled_m;
+        assert!(f.crash.is_none(), "{}: {:?}", flyer.name(), f.crash);
+        assert_eq!(
+            (f.kalman_resets, f.firmware_asserts),
+            (0, 0),
+            "{}",
+            flyer.name()
+        );
+        assert!(s < settled_max_m, "{}: settled {s} m", flyer.name());
+    }
+}

@@ -4,7 +4,10 @@
 
 use crate::{CliError, Ctx, w};
 use clap::{Args, Subcommand};
-use nanompc_cfsil::{Firmware, FirmwareTree, traces};
+use nanompc_cfsil::flight::{self, Flyer};
+use nanompc_cfsil::stabilizer::Positioning;
+use nanompc_cfsil::{ControllerKind, Firmware, FirmwareTree, traces};
+use nanompc_sim::plant13::PlantConfig;
 use std::path::PathBuf;
 
 /// `nanompc firmware`.
@@ -29,6 +32,26 @@ pub enum FirmwareAction {
     /// Compile the checkout's controllers, filters and power distribution for the host, load
     /// them and print the commit and the platform's constants.
     Check(CheckoutArg),
+    /// Fly a scenario on the firmware-in-the-loop plant (the realistic plant with the firmware's
+    /// Kalman estimator, controllers and power distribution from the checkout, motion capture at
+    /// 100 Hz): the host NMPC through the firmware's rate loop, and the firmware's own
+    /// controllers; one table.
+    Fly {
+        /// The checkout.
+        #[command(flatten)]
+        checkout: CheckoutArg,
+        /// Scenario name (see `nanompc scenarios`), flown from the ground.
+        scenario: String,
+        /// Who flies: all, nmpc, pid, mellinger, brescianini or lee.
+        #[arg(long, default_value = "all")]
+        controller: String,
+        /// Seed of the plant's random streams.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Print one JSON object per flight instead of the table.
+        #[arg(long)]
+        json: bool,
+    },
     /// Record the golden traces (the firmware's code on fixed inputs) into a folder; the
     /// project's copies are in crates/sim/tests/golden.
     Traces {
@@ -74,6 +97,13 @@ pub fn cmd_firmware(a: &FirmwareArgs, ctx: &mut Ctx<'_>) -> Result<(), CliError>
                 ),
             )
         }
+        FirmwareAction::Fly {
+            checkout,
+            scenario,
+            controller,
+            seed,
+            json,
+        } => fly(checkout, scenario, controller, *seed, *json, ctx),
         FirmwareAction::Traces { checkout, out } => {
             // The folder is checked before the firmware is compiled.
             std::fs::create_dir_all(out)
@@ -104,4 +134,73 @@ pub fn cmd_firmware(a: &FirmwareArgs, ctx: &mut Ctx<'_>) -> Result<(), CliError>
             w(ctx.out, &report)
         }
     }
+}
+
+fn fly(
+    c: &CheckoutArg,
+    scenario: &str,
+    controller: &str,
+    seed: u64,
+    json: bool,
+    ctx: &mut Ctx<'_>,
+) -> Result<(), CliError> {
+    let flyers: Vec<Flyer> = match controller {
+        "all" => Flyer::ALL.to_vec(),
+        "nmpc" => vec![Flyer::HostNmpc],
+        other => match ControllerKind::ALL.iter().find(|k| k.name() == other) {
+            Some(k) => vec![Flyer::Onboard(*k)],
+            None => {
+                return Err(CliError::msg(format!(
+                    "--controller {other}: one of all, nmpc, pid, mellinger, brescianini, lee"
+                )));
+            }
+        },
+    };
+    nanompc_sim::campaign::scenario(scenario).map_err(|e| {
+        CliError::msg(format!(
+            "{e}; scenarios: {}",
+            nanompc_sim::scenario::NAMES.join(", ")
+        ))
+    })?;
+    let tree = FirmwareTree::locate(c.cf_firmware.as_deref(), None)
+        .map_err(|e| CliError::msg(e.to_string()))?;
+    let plant = PlantConfig::default();
+    let mut text = String::new();
+    if !json {
+        text.push_str(&format!(
+            "{scenario}: firmware-in-the-loop plant (crazyflie-firmware {}), motion capture \
+             100 Hz, from the ground, seed {seed}\n{:<24} {:>9} {:>9} {:>10} {:>6} {:>7}\n",
+            tree.commit_label(),
+            "controller",
+            "rmse_m",
+            "max_m",
+            "settled_m",
+            "crash",
+            "resets"
+        ));
+    }
+    for f in flyers {
+        let r = flight::fly(f, scenario, &plant, Positioning::default(), seed, &tree)
+            .map_err(|e| CliError::msg(e.to_string()))?;
+        let m = &r.summary.metrics;
+        if json {
+            let mut v =
+                serde_json::to_value(&r.summary).map_err(|e| CliError::msg(e.to_string()))?;
+            v["firmware_commit"] = serde_json::json!(tree.commit_label());
+            v["kalman_resets"] = serde_json::json!(r.kalman_resets);
+            v["firmware_asserts"] = serde_json::json!(r.firmware_asserts);
+            text.push_str(&format!("{v}\n"));
+        } else {
+            text.push_str(&format!(
+                "{:<24} {:>9.4} {:>9.4} {:>10.4} {:>6} {:>7}\n",
+                f.name(),
+                m.rmse_pos_m,
+                m.max_pos_err_m,
+                m.rmse_pos_settled_m,
+                if r.crash.is_some() { "yes" } else { "no" },
+                r.kalman_resets
+            ));
+        }
+    }
+    w(ctx.out, &text)
 }

@@ -788,6 +788,17 @@ fn summarize_run(
     crash: Option<Crash>,
     hover: f64,
 ) -> RunSummary {
+    summarize_named(kind.name(), r, crash, hover)
+}
+
+/// The summary of a run flown by the controller called `name` (efforts against the `hover`
+/// thrust in N).
+pub fn summarize_named(
+    name: &'static str,
+    r: &RunResult,
+    crash: Option<Crash>,
+    hover: f64,
+) -> RunSummary {
     let n = r.rows.len().max(1) as f64;
     let thrust = (r
         .rows
@@ -804,7 +815,7 @@ fn summarize_run(
         / n)
         .sqrt();
     RunSummary {
-        controller: kind.name(),
+        controller: name,
         metrics: Metrics::of(r),
         crashed: crash.is_some(),
         crash_t_s: crash.map(|c| c.t_s),

@@ -37,6 +37,8 @@ pub mod streams {
     pub const ESTIMATE: u64 = 3;
     /// Gyro noise of the rate loop.
     pub const GYRO: u64 = 4;
+    /// The firmware-in-the-loop plant's own sensors (accelerometer, motion capture).
+    pub const FIRMWARE_SENSORS: u64 = 5;
 }
 
 /// xoshiro256++ (Blackman and Vigna 2019).

@@ -301,19 +301,115 @@ pub struct Crash {
     pub tilt_deg: f64,
 }
 
-/// The realistic plant (module docs).
+/// What the vehicle's firmware sees at one 1 kHz stabilizer tick.
+#[derive(Clone, Copy, Debug)]
+pub struct StabilizerInput<'a> {
+    /// Stabilizer tick (1 kHz: the tick is the time in ms).
+    pub tick: u64,
+    /// Time in s.
+    pub t_s: f64,
+    /// The runner's command `[T, w]`, after the actuation delay (non-finite parts replaced by
+    /// zero).
+    pub command: &'a Command,
+    /// Gyro in deg/s, body frame, after the sensor driver's low-pass.
+    pub gyro_deg_s: [f32; 3],
+    /// Accelerometer (specific force) in g, body frame.
+    pub acc_g: [f32; 3],
+    /// The true state (for the stabilizer's own sensor models: motion capture, flow, ranges).
+    pub truth: &'a State,
+    /// Whether the vehicle rests on the ground.
+    pub on_ground: bool,
+    /// The most force one motor gives, N.
+    pub motor_max_n: f64,
+}
+
+/// The firmware between the sensors and the motors: one call per 1 kHz stabilizer tick gives
+/// the four motor forces. [`ModelStabilizer`] is this crate's model of `controller_pid.c` in rate
+/// mode; the firmware's own code runs through nanompc-cfsil.
+pub trait Stabilizer: std::fmt::Debug + Send {
+    /// One tick: the four motor forces in N.
+    fn tick(&mut self, input: &StabilizerInput<'_>) -> [f64; 4];
+
+    /// The vehicle's own state estimate, if it runs one (the plant then reports it to the
+    /// controller, after the measurement latency, instead of the truth with noise).
+    fn estimate(&self) -> Option<State> {
+        None
+    }
+}
+
+/// The firmware's rate loop and power distribution as [`crate::rate_loop`] and [`crate::power`]
+/// model them: the rate loop on every second tick (500 Hz), the last forces held in between.
+#[derive(Clone, Debug)]
+pub struct ModelStabilizer {
+    rate_loop: FirmwareRateLoop,
+    power: PowerConfig,
+    enabled: bool,
+    div: u64,
+    forces: [f64; 4],
+}
+
+impl ModelStabilizer {
+    /// The model of `cfg`'s rate loop and power stage.
+    pub fn new(cfg: &PlantConfig) -> Self {
+        let div = ((cfg.rate_loop.gyro_hz / cfg.rate_loop.rate_hz).round() as u64).max(1);
+        let mut rl = cfg.rate_loop.clone();
+        rl.rate_hz = cfg.rate_loop.gyro_hz / div as f64;
+        Self {
+            rate_loop: FirmwareRateLoop::new(&rl),
+            power: cfg.power.clone(),
+            enabled: cfg.rate_loop.enabled,
+            div,
+            forces: [0.0; 4],
+        }
+    }
+}
+
+impl Stabilizer for ModelStabilizer {
+    fn tick(&mut self, i: &StabilizerInput<'_>) -> [f64; 4] {
+        if !i.tick.is_multiple_of(self.div) {
+            return self.forces;
+        }
+        let (thrust_n, rates) = (i.command.thrust_n, i.command.rates_rad_s);
+        let e = euler_zyx(i.truth.quat);
+        let yaw_deg = e[2].to_degrees() as f32;
+        let thrust_cmd = self.power.thrust_command(thrust_n);
+        let cmd = if self.enabled && !i.on_ground {
+            let sp = [
+                rates[0].to_degrees() as f32,
+                -rates[1].to_degrees() as f32,
+                rates[2].to_degrees() as f32,
+            ];
+            let att = [e[0].to_degrees() as f32, -e[1].to_degrees() as f32, yaw_deg];
+            self.rate_loop.update(sp, thrust_cmd, i.gyro_deg_s, att)
+        } else {
+            // On the ground (or without a rate loop) the motors carry the thrust alone.
+            self.rate_loop.reset(yaw_deg);
+            crate::rate_loop::LegacyCommand {
+                thrust: thrust_cmd,
+                ..Default::default()
+            }
+        };
+        self.forces = self.power.motor_forces(&cmd, i.motor_max_n);
+        self.forces
+    }
+}
+
+/// The realistic plant (module docs), with the stabilizer `S` between its sensors and motors.
 #[derive(Debug)]
-pub struct RealisticPlant {
+pub struct RealisticPlant<S: Stabilizer = ModelStabilizer> {
     cfg: PlantConfig,
     body: RigidBody,
     params: RigidBodyParams,
     /// The plant's mixer (nominal geometry: the mismatch is in mass, inertia and thrust).
     mixer: Mixer,
-    rate_loop: FirmwareRateLoop,
+    stabilizer: S,
     /// The sensor driver's gyro low-pass per axis, and its latest output (deg/s).
     gyro_lpf: [Lpf2p; 3],
     gyro_deg_s: [f32; 3],
-    /// Fine steps per gyro sample.
+    /// The accelerometer's latest reading (g, body) and the velocity it was differenced from.
+    acc_g: [f32; 3],
+    vel_prev: [f64; 3],
+    /// Fine steps per stabilizer tick (1 kHz).
     gyro_div: usize,
     /// Motor states, in commanded newtons (before the thrust mismatch and battery factor).
     motors: [f64; 4],
@@ -324,7 +420,6 @@ pub struct RealisticPlant {
     link: SensorLink,
     gyro_rng: Rng,
     dt: f64,
-    rate_div: usize,
     tick: u64,
     t: f64,
     /// Carry of `advance` durations that are not whole fine steps, s.
@@ -345,9 +440,22 @@ fn fine_steps(dt: f64, dt_fine: f64, carry: &mut f64) -> usize {
 
 impl RealisticPlant {
     /// The plant of `cfg` starting at `initial`, with the random streams of `seed` (wind, noise,
-    /// gyro). On the ground (`z <= 0`) the motors start off; in the air, at the plant's hover
-    /// thrust.
+    /// gyro), and the model of the firmware's rate loop ([`ModelStabilizer`]). On the ground
+    /// (`z <= 0`) the motors start off; in the air, at the plant's hover thrust.
     pub fn new(cfg: &PlantConfig, initial: State, seed: u64) -> Result<Self, PlantError> {
+        cfg.validate()?;
+        Self::with_stabilizer(cfg, initial, seed, ModelStabilizer::new(cfg))
+    }
+}
+
+impl<S: Stabilizer> RealisticPlant<S> {
+    /// As [`RealisticPlant::new`] with `stabilizer` between the sensors and the motors.
+    pub fn with_stabilizer(
+        cfg: &PlantConfig,
+        initial: State,
+        seed: u64,
+        stabilizer: S,
+    ) -> Result<Self, PlantError> {
         cfg.validate()?;
         let v = cfg.nominal_vehicle()?;
         let mut params = RigidBodyParams::of(&v);
@@ -360,9 +468,6 @@ impl RealisticPlant {
         }
         let mixer = Mixer::of(&v);
         let dt = 1.0 / cfg.physics_hz;
-        let rate_div = ((cfg.physics_hz / cfg.rate_loop.rate_hz).round() as usize).max(1);
-        let mut rl = cfg.rate_loop.clone();
-        rl.rate_hz = cfg.physics_hz / rate_div as f64;
         let gyro_div = ((cfg.physics_hz / cfg.rate_loop.gyro_hz).round() as usize).max(1);
         let gyro_hz = cfg.physics_hz / gyro_div as f64;
         let on_ground = cfg.ground.enabled && initial.pos[2] <= 1e-9;
@@ -400,9 +505,11 @@ impl RealisticPlant {
             body,
             params,
             mixer,
-            rate_loop: FirmwareRateLoop::new(&rl),
+            stabilizer,
             gyro_lpf: [Lpf2p::new(gyro_hz as f32, cfg.rate_loop.gyro_lpf_hz as f32); 3],
             gyro_deg_s: [0.0; 3],
+            acc_g: [0.0, 0.0, 1.0],
+            vel_prev: body.vel,
             gyro_div,
             motors: [m0; 4],
             motor_sp: [m0; 4],
@@ -412,7 +519,6 @@ impl RealisticPlant {
             link,
             gyro_rng: Rng::stream(seed, 0, streams::GYRO),
             dt,
-            rate_div,
             tick: 0,
             t: 0.0,
             carry: 0.0,
@@ -498,7 +604,8 @@ impl RealisticPlant {
         } else {
             [0.0; 3]
         };
-        // 2. The gyro through the sensor driver's low-pass; the rate loop and power distribution.
+        // 2. At each 1 kHz stabilizer tick: the gyro through the sensor driver's low-pass, the
+        //    accelerometer, and the stabilizer's motor forces.
         if self.tick.is_multiple_of(self.gyro_div as u64) {
             let s = self.cfg.sensors.gyro_std_rad_s;
             let noisy = self.cfg.sensors.noise && s > 0.0;
@@ -516,28 +623,31 @@ impl RealisticPlant {
                     d
                 };
             }
-        }
-        if self.tick.is_multiple_of(self.rate_div as u64) {
-            let e = euler_zyx(self.body.quat);
-            let yaw_deg = e[2].to_degrees() as f32;
-            let thrust_cmd = self.cfg.power.thrust_command(thrust_sp);
-            let cmd = if self.cfg.rate_loop.enabled && !self.on_ground {
-                let sp = [
-                    rates_sp[0].to_degrees() as f32,
-                    -rates_sp[1].to_degrees() as f32,
-                    rates_sp[2].to_degrees() as f32,
-                ];
-                let att = [e[0].to_degrees() as f32, -e[1].to_degrees() as f32, yaw_deg];
-                self.rate_loop.update(sp, thrust_cmd, self.gyro_deg_s, att)
-            } else {
-                // On the ground (or without a rate loop) the motors carry the thrust alone.
-                self.rate_loop.reset(yaw_deg);
-                crate::rate_loop::LegacyCommand {
-                    thrust: thrust_cmd,
-                    ..Default::default()
-                }
+            let dt_tick = self.dt * self.gyro_div as f64;
+            let g = self.params.gravity_m_s2;
+            let f_world: [f64; 3] = core::array::from_fn(|i| {
+                (self.body.vel[i] - self.vel_prev[i]) / dt_tick + if i == 2 { g } else { 0.0 }
+            });
+            let r = nanompc_quad::rigid_body::rotation(&self.body.quat);
+            let f_body: [f64; 3] =
+                core::array::from_fn(|j| (0..3).map(|i| r[i][j] * f_world[i]).sum::<f64>());
+            self.acc_g = f_body.map(|v| (v / 9.81) as f32);
+            self.vel_prev = self.body.vel;
+            let truth = to_state(&self.body);
+            let delayed = Command {
+                thrust_n: thrust_sp,
+                rates_rad_s: rates_sp,
             };
-            self.motor_sp = self.cfg.power.motor_forces(&cmd, self.mixer.thrust_max_n);
+            self.motor_sp = self.stabilizer.tick(&StabilizerInput {
+                tick: self.tick / self.gyro_div as u64,
+                t_s: self.t,
+                command: &delayed,
+                gyro_deg_s: self.gyro_deg_s,
+                acc_g: self.acc_g,
+                truth: &truth,
+                on_ground: self.on_ground,
+                motor_max_n: self.mixer.thrust_max_n,
+            });
         }
         self.tick += 1;
         // 3. Motors.
@@ -604,7 +714,11 @@ impl RealisticPlant {
             }
         }
         self.t += self.dt;
-        self.sensors.record(to_state(&self.body));
+        let measured = self
+            .stabilizer
+            .estimate()
+            .unwrap_or_else(|| to_state(&self.body));
+        self.sensors.record(measured);
     }
 }
 
@@ -631,7 +745,7 @@ fn to_state(b: &RigidBody) -> State {
     }
 }
 
-impl Plant for RealisticPlant {
+impl<S: Stabilizer> Plant for RealisticPlant<S> {
     fn state(&self) -> State {
         to_state(&self.body)
     }
@@ -650,7 +764,12 @@ impl Plant for RealisticPlant {
     }
 }
 
-impl RealisticPlant {
+impl<S: Stabilizer> RealisticPlant<S> {
+    /// The stabilizer.
+    pub fn stabilizer(&self) -> &S {
+        &self.stabilizer
+    }
+
     /// Thrust per motor (in commanded newtons) that holds the plant's weight at t = 0.
     pub fn hover_per_motor_n(&self) -> f64 {
         self.hover_per_motor_n

@@ -70,7 +70,12 @@ impl PowerConfig {
         cmd: &crate::rate_loop::LegacyCommand,
         motor_max_n: f64,
     ) -> [f64; 4] {
-        let m = legacy_mix(cmd);
+        self.forces_of_commands(&legacy_mix(cmd), motor_max_n)
+    }
+
+    /// The four motor forces in N for the power distribution's uncapped commands `m` (0..65535
+    /// scale): battery compensation with the cut-off, then the cap.
+    pub fn forces_of_commands(&self, m: &[i32; 4], motor_max_n: f64) -> [f64; 4] {
         let unit = self.thrust_max_per_motor_n / FW_COMMAND_FULL_SCALE;
         let mut f = m.map(|mi| {
             let fi = mi as f64 * unit;

@@ -1,0 +1,173 @@
+//! Flights on the firmware-in-the-loop plant: the simulator's realistic plant (13-state rigid
+//! body, motors, ground, wind, drag) with the firmware's own stabilizer loop
+//! ([`crate::stabilizer`]) between its sensors and its motors.
+//!
+//! - [`Flyer::HostNmpc`]: the campaign's NMPC on the host, fed the firmware's Kalman estimate
+//!   (after the plant's measurement latency), its `[T, w]` into the firmware's PID in rate mode;
+//! - [`Flyer::Onboard`]: one of the firmware's own controllers following the scenario's
+//!   reference as high-level-commander setpoints.
+
+use crate::stabilizer::{Commander, FirmwareStabilizer, Positioning};
+use crate::{ControllerKind, Error, Firmware, FirmwareTree};
+use nanompc_sim::campaign::{self, ControllerSet, RunSummary};
+use nanompc_sim::plant13::{Crash, PlantConfig, RealisticPlant};
+use nanompc_sim::{Command, Controller, RunOptions, RunResult, State, StepStats, run_with};
+use nanompc_traj::Trajectory;
+
+/// Who flies.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Flyer {
+    /// The host's NMPC, through the firmware's rate loop.
+    HostNmpc,
+    /// A firmware controller.
+    Onboard(ControllerKind),
+}
+
+impl Flyer {
+    /// Every flyer, in table order.
+    pub const ALL: [Flyer; 5] = [
+        Flyer::HostNmpc,
+        Flyer::Onboard(ControllerKind::Pid),
+        Flyer::Onboard(ControllerKind::Mellinger),
+        Flyer::Onboard(ControllerKind::Brescianini),
+        Flyer::Onboard(ControllerKind::Lee),
+    ];
+
+    /// The name in tables.
+    pub fn name(self) -> &'static str {
+        match self {
+            Flyer::HostNmpc => "nmpc (host)",
+            Flyer::Onboard(ControllerKind::Pid) => "pid (firmware)",
+            Flyer::Onboard(ControllerKind::Mellinger) => "mellinger (firmware)",
+            Flyer::Onboard(ControllerKind::Brescianini) => "brescianini (firmware)",
+            Flyer::Onboard(ControllerKind::Lee) => "lee (firmware)",
+        }
+    }
+}
+
+/// A finished flight.
+#[derive(Clone, Debug)]
+pub struct Flight {
+    /// Who flew.
+    pub flyer: Flyer,
+    /// The runner's log (true states).
+    pub result: RunResult,
+    /// The crash, if any.
+    pub crash: Option<Crash>,
+    /// The summary (efforts are the host controller's commands; for the firmware's own
+    /// controllers they are not logged and read 0).
+    pub summary: RunSummary,
+    /// Kalman resets (the estimate left the supervisor's bounds).
+    pub kalman_resets: u32,
+    /// Firmware assertions that failed.
+    pub firmware_asserts: u32,
+}
+
+/// What went wrong.
+#[derive(Debug)]
+pub enum FlightError {
+    /// The firmware could not be built or loaded.
+    Firmware(Error),
+    /// The scenario, plant or controller.
+    Campaign(campaign::CampaignError),
+}
+
+impl std::fmt::Display for FlightError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            FlightError::Firmware(e) => write!(f, "{e}"),
+            FlightError::Campaign(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl std::error::Error for FlightError {}
+
+impl From<Error> for FlightError {
+    fn from(e: Error) -> Self {
+        FlightError::Firmware(e)
+    }
+}
+
+impl From<campaign::CampaignError> for FlightError {
+    fn from(e: campaign::CampaignError) -> Self {
+        FlightError::Campaign(e)
+    }
+}
+
+impl From<nanompc_sim::plant13::PlantError> for FlightError {
+    fn from(e: nanompc_sim::plant13::PlantError) -> Self {
+        FlightError::Campaign(e.into())
+    }
+}
+
+/// The runner's controller when the firmware's own controller flies: it commands nothing (the
+/// stabilizer ignores the runner's command) at the position controller's 100 Hz.
+#[derive(Clone, Copy, Debug)]
+struct Onboard;
+
+impl Controller for Onboard {
+    fn name(&self) -> &'static str {
+        "onboard"
+    }
+    fn period_s(&self) -> f64 {
+        campaign::PERIOD_S
+    }
+    fn step(&mut self, _t: f64, _s: &State, _r: &dyn Trajectory) -> (Command, StepStats) {
+        (Command::default(), StepStats::default())
+    }
+}
+
+/// Flies `flyer` through the campaign scenario `name` (from the ground) on `plant_cfg` with
+/// the firmware of `tree`, `positioning`, and the random streams of `seed`.
+pub fn fly(
+    flyer: Flyer,
+    name: &str,
+    plant_cfg: &PlantConfig,
+    positioning: Positioning,
+    seed: u64,
+    tree: &FirmwareTree,
+) -> Result<Flight, FlightError> {
+    let scenario = campaign::scenario(name)?;
+    let v = plant_cfg.nominal_vehicle()?;
+    let commander = match flyer {
+        Flyer::HostNmpc => Commander::HostRates,
+        Flyer::Onboard(kind) => Commander::Onboard {
+            kind,
+            reference: campaign::scenario(name)?.reference,
+        },
+    };
+    let fw = Firmware::load_instance(tree)?;
+    let stab = FirmwareStabilizer::new(fw, commander, positioning, plant_cfg.power.clone(), seed);
+    let mut plant = RealisticPlant::with_stabilizer(plant_cfg, scenario.initial, seed, stab)?;
+    let thrust0 = if plant.on_ground() {
+        0.0
+    } else {
+        v.hover_thrust_n()
+    };
+    let mut ctrl: Box<dyn Controller> = match flyer {
+        Flyer::HostNmpc => campaign::build_controller(
+            campaign::ControllerKind::Nmpc,
+            &ControllerSet::realistic(v),
+            plant.sensor_link(),
+            thrust0,
+            None,
+        )?,
+        Flyer::Onboard(_) => Box::new(Onboard),
+    };
+    let opts = RunOptions {
+        duration_s: None,
+        gravity_m_s2: v.gravity_m_s2,
+    };
+    let result = run_with(ctrl.as_mut(), &mut plant, &scenario, &opts, &mut |_, _| {});
+    let crash = plant.crash();
+    let fw = plant.stabilizer().firmware();
+    Ok(Flight {
+        flyer,
+        summary: campaign::summarize_named(flyer.name(), &result, crash, v.hover_thrust_n()),
+        result,
+        crash,
+        kalman_resets: fw.kalman_resets(),
+        firmware_asserts: fw.assertions_failed().0,
+    })
+}

@@ -1,0 +1,246 @@
+//! The firmware's stabilizer loop around its own code: the simulator's
+//! [`nanompc_sim::plant13::Stabilizer`] with the Kalman estimator, a controller and the power
+//! distribution from the user's checkout, run as `stabilizer.c` runs them at 1 kHz.
+//!
+//! One tick:
+//! 1. the IMU sample (the plant's accelerometer, and its gyro after the sensor driver's 80 Hz
+//!    low-pass, which `tests/firmware_traces.rs` checks against the firmware's filter) is queued
+//!    to the estimator;
+//! 2. the positioning system's measurement, when one is due: motion capture (external position)
+//!    at 100 Hz with Gaussian noise;
+//! 3. the Kalman estimator's tick (`kalman_core.c`, `mm_position.c`; the prediction at 100 Hz);
+//! 4. the setpoint: the host's `[T, w]` as a rate-mode setpoint (the out-of-tree glue's
+//!    `rate_setpoint`, as the firmware receives body-rate commands), or, for the firmware's own
+//!    position controllers, the reference as the high-level commander's full-state setpoint
+//!    (position, velocity, acceleration, jerk, yaw);
+//! 5. the controller (`controllerPid`, `controllerMellinger`, `controllerBrescianini`,
+//!    `controllerLee`) on the estimate;
+//! 6. `powerDistribution`, then the battery compensation's cut-off below `THRUST_MIN` and the cap
+//!    ([`nanompc_sim::power`]).
+//!
+//! The estimate the plant reports to the host's controller is the Kalman filter's.
+
+use crate::{ControllerKind, Firmware, Measurements};
+use nanompc_cf::convert::{RateCommand, rate_setpoint};
+use nanompc_cf::types::{Control, SensorData, Setpoint, State as FwState, mode};
+use nanompc_sim::disturbance::{Rng, streams};
+use nanompc_sim::plant::State;
+use nanompc_sim::plant13::{Stabilizer, StabilizerInput};
+use nanompc_sim::power::PowerConfig;
+use nanompc_traj::Trajectory;
+
+/// Who gives the setpoints.
+pub enum Commander {
+    /// The host's controller (the runner's `[T, w]`), into the firmware's PID in rate mode.
+    HostRates,
+    /// The firmware's own controller `kind`, following `reference` as the high-level commander
+    /// would send it.
+    Onboard {
+        /// The controller.
+        kind: ControllerKind,
+        /// The reference (the scenario's, from the ground start).
+        reference: Box<dyn Trajectory + Send + Sync>,
+    },
+}
+
+impl std::fmt::Debug for Commander {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Commander::HostRates => write!(f, "HostRates"),
+            Commander::Onboard { kind, .. } => write!(f, "Onboard({kind:?})"),
+        }
+    }
+}
+
+/// How the vehicle knows where it is.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Positioning {
+    /// Motion capture: external position at `rate_hz` with noise `std_m` per axis.
+    MotionCapture {
+        /// Rate, Hz.
+        rate_hz: f64,
+        /// Standard deviation per axis, m.
+        std_m: f64,
+    },
+}
+
+impl Default for Positioning {
+    /// 100 Hz, 1 mm: a lab's motion-capture system streaming `extpos`.
+    fn default() -> Self {
+        Positioning::MotionCapture {
+            rate_hz: 100.0,
+            std_m: 0.001,
+        }
+    }
+}
+
+/// The firmware's stabilizer loop (module docs).
+#[derive(Debug)]
+pub struct FirmwareStabilizer {
+    fw: Firmware,
+    commander: Commander,
+    positioning: Positioning,
+    power: PowerConfig,
+    acc_std_g: f32,
+    rng: Rng,
+    started: bool,
+    control: Control,
+    state: FwState,
+    estimate: Option<State>,
+    forces: [f64; 4],
+}
+
+impl FirmwareStabilizer {
+    /// The loop with the firmware of `fw` (a library of its own: [`Firmware::load_instance`]),
+    /// `commander`'s setpoints and `positioning`; noise from the streams of `seed`.
+    pub fn new(
+        mut fw: Firmware,
+        commander: Commander,
+        positioning: Positioning,
+        power: PowerConfig,
+        seed: u64,
+    ) -> Self {
+        let kind = match &commander {
+            Commander::HostRates => ControllerKind::Pid,
+            Commander::Onboard { kind, .. } => *kind,
+        };
+        fw.controller_init(kind);
+        Self {
+            fw,
+            commander,
+            positioning,
+            power,
+            acc_std_g: 0.002,
+            rng: Rng::stream(seed, 0, streams::FIRMWARE_SENSORS),
+            started: false,
+            control: Control::default(),
+            state: FwState::default(),
+            estimate: None,
+            forces: [0.0; 4],
+        }
+    }
+
+    /// The firmware library.
+    pub fn firmware(&self) -> &Firmware {
+        &self.fw
+    }
+
+    fn setpoint(&self, i: &StabilizerInput<'_>) -> Setpoint {
+        match &self.commander {
+            Commander::HostRates => {
+                let c = i.command;
+                let u = [
+                    c.thrust_n as f32,
+                    c.rates_rad_s[0] as f32,
+                    c.rates_rad_s[1] as f32,
+                    c.rates_rad_s[2] as f32,
+                ];
+                let mut sp = rate_setpoint(&Setpoint::default(), &RateCommand::from_input(&u));
+                if !u.iter().all(|v| v.is_finite()) {
+                    sp.thrust = 0.0;
+                }
+                sp.timestamp = i.tick as u32;
+                sp
+            }
+            Commander::Onboard { reference, .. } => {
+                let r = reference.sample(i.t_s);
+                let mut sp = Setpoint {
+                    timestamp: i.tick as u32,
+                    ..Setpoint::default()
+                };
+                let v3 = |a: [f64; 3]| nanompc_cf::types::Vec3 {
+                    timestamp: i.tick as u32,
+                    x: a[0] as f32,
+                    y: a[1] as f32,
+                    z: a[2] as f32,
+                };
+                sp.position = v3(r.pos);
+                sp.velocity = v3(r.vel);
+                sp.acceleration = v3(r.acc);
+                sp.jerk = v3(r.jerk);
+                sp.attitude.yaw = r.yaw.to_degrees() as f32;
+                sp.attitude_rate.yaw = r.yaw_rate.to_degrees() as f32;
+                sp.mode.x = mode::ABS;
+                sp.mode.y = mode::ABS;
+                sp.mode.z = mode::ABS;
+                sp.mode.roll = mode::DISABLE;
+                sp.mode.pitch = mode::DISABLE;
+                sp.mode.yaw = mode::ABS;
+                sp.mode.quat = mode::DISABLE;
+                sp
+            }
+        }
+    }
+}
+
+impl Stabilizer for FirmwareStabilizer {
+    fn tick(&mut self, i: &StabilizerInput<'_>) -> [f64; 4] {
+        let now_ms = i.tick as u32;
+        if !self.started {
+            let p = i.truth.pos.map(|v| v as f32);
+            let yaw = nanompc_quad::attitude::euler_zyx(i.truth.quat)[2] as f32;
+            self.fw.kalman_init(p, yaw, now_ms);
+            self.started = true;
+        }
+        // 1. IMU.
+        let acc: [f32; 3] =
+            core::array::from_fn(|k| i.acc_g[k] + self.acc_std_g * self.rng.normal() as f32);
+        self.fw.kalman_imu(acc, i.gyro_deg_s);
+        // 2. Positioning.
+        let mut m = Measurements::default();
+        match self.positioning {
+            Positioning::MotionCapture { rate_hz, std_m } => {
+                let every = (1000.0 / rate_hz).round().max(1.0) as u64;
+                if i.tick.is_multiple_of(every) {
+                    let p: [f32; 3] = core::array::from_fn(|k| {
+                        (i.truth.pos[k] + std_m * self.rng.normal()) as f32
+                    });
+                    m.position = Some((p, std_m.max(1e-4) as f32));
+                }
+            }
+        }
+        // 3. The estimate.
+        self.state = self.fw.kalman_step(now_ms, !i.on_ground, &m);
+        let q = self.state.attitude_quaternion;
+        self.estimate = Some(State {
+            pos: [
+                self.state.position.x,
+                self.state.position.y,
+                self.state.position.z,
+            ]
+            .map(f64::from),
+            quat: [q.w, q.x, q.y, q.z].map(f64::from),
+            vel: [
+                self.state.velocity.x,
+                self.state.velocity.y,
+                self.state.velocity.z,
+            ]
+            .map(f64::from),
+            rates: i.gyro_deg_s.map(|w| f64::from(w).to_radians()),
+        });
+        // 4.-5. Setpoint and controller.
+        let sp = self.setpoint(i);
+        let mut sensors = SensorData::default();
+        sensors.acc.x = acc[0];
+        sensors.acc.y = acc[1];
+        sensors.acc.z = acc[2];
+        sensors.gyro.x = i.gyro_deg_s[0];
+        sensors.gyro.y = i.gyro_deg_s[1];
+        sensors.gyro.z = i.gyro_deg_s[2];
+        let kind = match &self.commander {
+            Commander::HostRates => ControllerKind::Pid,
+            Commander::Onboard { kind, .. } => *kind,
+        };
+        let state = self.state;
+        self.fw
+            .controller(kind, &mut self.control, &sp, &sensors, &state, now_ms);
+        // 6. Power distribution, cut-off, cap.
+        let m = self.fw.power_distribution(&self.control);
+        self.forces = self.power.forces_of_commands(&m, i.motor_max_n);
+        self.forces
+    }
+
+    fn estimate(&self) -> Option<State> {
+        self.estimate
+    }
+}
