@@ -21,12 +21,15 @@ pub enum Flyer {
     HostNmpc,
     /// A firmware controller.
     Onboard(ControllerKind),
+    /// nanompc's out-of-tree controller (the flashed `f32` NMPC, through its C ABI).
+    OutOfTree,
 }
 
 impl Flyer {
     /// Every flyer, in table order.
-    pub const ALL: [Flyer; 5] = [
+    pub const ALL: [Flyer; 6] = [
         Flyer::HostNmpc,
+        Flyer::OutOfTree,
         Flyer::Onboard(ControllerKind::Pid),
         Flyer::Onboard(ControllerKind::Mellinger),
         Flyer::Onboard(ControllerKind::Brescianini),
@@ -41,6 +44,7 @@ impl Flyer {
             Flyer::Onboard(ControllerKind::Mellinger) => "mellinger (firmware)",
             Flyer::Onboard(ControllerKind::Brescianini) => "brescianini (firmware)",
             Flyer::Onboard(ControllerKind::Lee) => "lee (firmware)",
+            Flyer::OutOfTree => "nmpc (out-of-tree, f32)",
         }
     }
 }
@@ -68,6 +72,8 @@ pub struct Flight {
 pub enum FlightError {
     /// The firmware could not be built or loaded.
     Firmware(Error),
+    /// The out-of-tree controller was flown already in this process.
+    OutOfTreeUsed,
     /// The scenario, plant or controller.
     Campaign(campaign::CampaignError),
 }
@@ -77,6 +83,10 @@ impl std::fmt::Display for FlightError {
         match self {
             FlightError::Firmware(e) => write!(f, "{e}"),
             FlightError::Campaign(e) => write!(f, "{e}"),
+            FlightError::OutOfTreeUsed => write!(
+                f,
+                "the out-of-tree controller's statics allow one flight per process; it has flown"
+            ),
         }
     }
 }
@@ -136,6 +146,15 @@ pub fn fly(
             kind,
             reference: campaign::scenario(name)?.reference,
         },
+        Flyer::OutOfTree => {
+            if !crate::stabilizer::claim_out_of_tree() {
+                return Err(FlightError::OutOfTreeUsed);
+            }
+            Commander::OutOfTree {
+                reference: campaign::scenario(name)?.reference,
+                period_ms: nanompc_cf::PERIOD_MS,
+            }
+        }
     };
     let fw = Firmware::load_instance(tree)?;
     let stab = FirmwareStabilizer::new(fw, commander, positioning, plant_cfg.power.clone(), seed);
@@ -153,7 +172,7 @@ pub fn fly(
             thrust0,
             None,
         )?,
-        Flyer::Onboard(_) => Box::new(Onboard),
+        Flyer::Onboard(_) | Flyer::OutOfTree => Box::new(Onboard),
     };
     let opts = RunOptions {
         duration_s: None,

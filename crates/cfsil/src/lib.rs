@@ -219,6 +219,9 @@ struct Api {
     kalman_step:
         unsafe extern "C" fn(u32, i32, *const f32, f32, f32, f32, *const f32, f32, f32, *mut State),
     kalman_resets: unsafe extern "C" fn() -> u32,
+    pid_controller_init: unsafe extern "C" fn(),
+    pid_controller:
+        unsafe extern "C" fn(*mut Control, *const Setpoint, *const SensorData, *const State, u32),
 }
 
 /// A checkout's firmware code, compiled and loaded.
@@ -336,6 +339,8 @@ impl Firmware {
             kalman_imu: sym!("nsil_kalman_imu"),
             kalman_step: sym!("nsil_kalman_step"),
             kalman_resets: sym!("nsil_kalman_resets"),
+            pid_controller_init: sym!("controllerPidInit"),
+            pid_controller: sym!("controllerPid"),
         };
         Ok(Self {
             api,
@@ -518,6 +523,16 @@ impl Firmware {
             )
         };
         out
+    }
+
+    /// The firmware's own `controllerPidInit` and `controllerPid`, for the out-of-tree
+    /// controller's calls (`nanompc_cf::ffi::firmware::set_host_pid`). They are valid while this
+    /// library is loaded.
+    pub fn host_pid(&self) -> nanompc_cf::ffi::firmware::HostPid {
+        nanompc_cf::ffi::firmware::HostPid {
+            init: self.api.pid_controller_init,
+            pid: self.api.pid_controller,
+        }
     }
 
     /// How often the estimate left the supervisor's bounds and was reset.

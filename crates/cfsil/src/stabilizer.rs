@@ -30,6 +30,7 @@ use nanompc_sim::power::PowerConfig;
 use nanompc_traj::Trajectory;
 
 /// Who gives the setpoints.
+#[allow(clippy::large_enum_variant)]
 pub enum Commander {
     /// The host's controller (the runner's `[T, w]`), into the firmware's PID in rate mode.
     HostRates,
@@ -41,6 +42,24 @@ pub enum Commander {
         /// The reference (the scenario's, from the ground start).
         reference: Box<dyn Trajectory + Send + Sync>,
     },
+    /// nanompc's out-of-tree controller (firmware/cf-oot, the flashed `f32` NMPC) called
+    /// through its C ABI as the firmware calls it: `controllerOutOfTree` every tick with the
+    /// reference as high-level-commander setpoints, `nmpc_task_step` every `period_ms`, and the
+    /// firmware's own PID underneath. Its statics allow one such flight per process.
+    OutOfTree {
+        /// The reference.
+        reference: Box<dyn Trajectory + Send + Sync>,
+        /// The NMPC task's period, ms (the firmware's `NMPC_PERIOD_MS`).
+        period_ms: u32,
+    },
+}
+
+/// Whether this process has flown the out-of-tree controller (its statics keep their state).
+static OOT_USED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Claims the out-of-tree controller for one flight: false if this process already flew it.
+pub fn claim_out_of_tree() -> bool {
+    !OOT_USED.swap(true, std::sync::atomic::Ordering::AcqRel)
 }
 
 impl std::fmt::Debug for Commander {
@@ -48,6 +67,7 @@ impl std::fmt::Debug for Commander {
         match self {
             Commander::HostRates => write!(f, "HostRates"),
             Commander::Onboard { kind, .. } => write!(f, "Onboard({kind:?})"),
+            Commander::OutOfTree { period_ms, .. } => write!(f, "OutOfTree({period_ms} ms)"),
         }
     }
 }
@@ -100,11 +120,15 @@ impl FirmwareStabilizer {
         power: PowerConfig,
         seed: u64,
     ) -> Self {
-        let kind = match &commander {
-            Commander::HostRates => ControllerKind::Pid,
-            Commander::Onboard { kind, .. } => *kind,
-        };
-        fw.controller_init(kind);
+        match &commander {
+            Commander::HostRates => fw.controller_init(ControllerKind::Pid),
+            Commander::Onboard { kind, .. } => fw.controller_init(*kind),
+            Commander::OutOfTree { .. } => {
+                nanompc_cf::ffi::firmware::set_host_pid(Some(fw.host_pid()));
+                nanompc_cf::ffi::controllerOutOfTreeInit();
+                nanompc_cf::ffi::nmpc_task_init();
+            }
+        }
         Self {
             fw,
             commander,
@@ -142,7 +166,7 @@ impl FirmwareStabilizer {
                 sp.timestamp = i.tick as u32;
                 sp
             }
-            Commander::Onboard { reference, .. } => {
+            Commander::Onboard { reference, .. } | Commander::OutOfTree { reference, .. } => {
                 let r = reference.sample(i.t_s);
                 let mut sp = Setpoint {
                     timestamp: i.tick as u32,
@@ -227,13 +251,38 @@ impl Stabilizer for FirmwareStabilizer {
         sensors.gyro.x = i.gyro_deg_s[0];
         sensors.gyro.y = i.gyro_deg_s[1];
         sensors.gyro.z = i.gyro_deg_s[2];
-        let kind = match &self.commander {
-            Commander::HostRates => ControllerKind::Pid,
-            Commander::Onboard { kind, .. } => *kind,
-        };
         let state = self.state;
-        self.fw
-            .controller(kind, &mut self.control, &sp, &sensors, &state, now_ms);
+        match &self.commander {
+            Commander::HostRates => self.fw.controller(
+                ControllerKind::Pid,
+                &mut self.control,
+                &sp,
+                &sensors,
+                &state,
+                now_ms,
+            ),
+            Commander::Onboard { kind, .. } => {
+                self.fw
+                    .controller(*kind, &mut self.control, &sp, &sensors, &state, now_ms)
+            }
+            Commander::OutOfTree { period_ms, .. } => {
+                if now_ms.is_multiple_of((*period_ms).max(1)) {
+                    // The app task's step, as if it had just finished before this tick.
+                    nanompc_cf::ffi::nmpc_task_step();
+                }
+                // SAFETY: pointers to live structs of the firmware's layout, as the stabilizer
+                // passes them.
+                unsafe {
+                    nanompc_cf::ffi::controllerOutOfTree(
+                        &mut self.control,
+                        &sp,
+                        &sensors,
+                        &state,
+                        now_ms,
+                    )
+                };
+            }
+        }
         // 6. Power distribution, cut-off, cap.
         let m = self.fw.power_distribution(&self.control);
         self.forces = self.power.forces_of_commands(&m, i.motor_max_n);
@@ -242,5 +291,14 @@ impl Stabilizer for FirmwareStabilizer {
 
     fn estimate(&self) -> Option<State> {
         self.estimate
+    }
+}
+
+impl Drop for FirmwareStabilizer {
+    fn drop(&mut self) {
+        if matches!(self.commander, Commander::OutOfTree { .. }) {
+            // The library that holds the PID is about to go.
+            nanompc_cf::ffi::firmware::set_host_pid(None);
+        }
     }
 }

@@ -42,7 +42,8 @@ pub enum FirmwareAction {
         checkout: CheckoutArg,
         /// Scenario name (see `nanompc scenarios`), flown from the ground.
         scenario: String,
-        /// Who flies: all, nmpc, pid, mellinger, brescianini or lee.
+        /// Who flies: all, nmpc (the host's), oot (the out-of-tree controller, f32, through its
+        /// C ABI), pid, mellinger, brescianini or lee.
         #[arg(long, default_value = "all")]
         controller: String,
         /// Seed of the plant's random streams.
@@ -147,11 +148,12 @@ fn fly(
     let flyers: Vec<Flyer> = match controller {
         "all" => Flyer::ALL.to_vec(),
         "nmpc" => vec![Flyer::HostNmpc],
+        "oot" => vec![Flyer::OutOfTree],
         other => match ControllerKind::ALL.iter().find(|k| k.name() == other) {
             Some(k) => vec![Flyer::Onboard(*k)],
             None => {
                 return Err(CliError::msg(format!(
-                    "--controller {other}: one of all, nmpc, pid, mellinger, brescianini, lee"
+                    "--controller {other}: one of all, nmpc, oot, pid, mellinger, brescianini, lee"
                 )));
             }
         },

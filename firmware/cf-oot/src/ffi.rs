@@ -91,30 +91,71 @@ mod firmware {
 }
 
 #[cfg(not(target_os = "none"))]
-pub(crate) mod firmware {
-    //! Host stand-ins for the firmware's functions: they record what the controller handed on.
+pub mod firmware {
+    //! Host stand-ins for the firmware's functions. By default they record what the controller
+    //! handed on (for the glue's tests); with [`set_host_pid`] they call a host build of the
+    //! firmware's own PID controller (the firmware-in-the-loop plant, nanompc-cfsil).
     use crate::types::{Control, SensorData, Setpoint, State, control_mode};
     use std::sync::Mutex;
 
     /// The last setpoint handed to the PID and its stabilizer step.
     pub static LAST_PID_CALL: Mutex<Option<(Setpoint, u32)>> = Mutex::new(None);
 
-    pub fn pid_init() {}
+    /// The firmware's `controllerPidInit` and `controllerPid`, from a host build of it.
+    #[derive(Clone, Copy, Debug)]
+    pub struct HostPid {
+        /// `void controllerPidInit(void)`.
+        pub init: unsafe extern "C" fn(),
+        /// `void controllerPid(control_t *, const setpoint_t *, const sensorData_t *,
+        /// const state_t *, stabilizerStep_t)`.
+        pub pid: unsafe extern "C" fn(
+            *mut Control,
+            *const Setpoint,
+            *const SensorData,
+            *const State,
+            u32,
+        ),
+    }
+
+    static HOST_PID: Mutex<Option<HostPid>> = Mutex::new(None);
+
+    /// Routes the controller's PID calls to `pid` (None: back to recording).
+    pub fn set_host_pid(pid: Option<HostPid>) {
+        if let Ok(mut g) = HOST_PID.lock() {
+            *g = pid;
+        }
+    }
+
+    fn host_pid() -> Option<HostPid> {
+        HOST_PID.lock().ok().and_then(|g| *g)
+    }
+
+    pub(crate) fn pid_init() {
+        if let Some(h) = host_pid() {
+            // SAFETY: the host build's initialisation, which takes no arguments.
+            unsafe { (h.init)() }
+        }
+    }
 
     /// # Safety
-    /// `control` valid for writes.
-    pub unsafe fn pid(
+    /// `control` valid for writes; the other pointers valid for reads (as the firmware passes
+    /// them).
+    pub(crate) unsafe fn pid(
         control: *mut Control,
         sp: &Setpoint,
-        _sensors: *const SensorData,
-        _state: *const State,
+        sensors: *const SensorData,
+        state: *const State,
         step: u32,
     ) {
         if let Ok(mut g) = LAST_PID_CALL.lock() {
             *g = Some((*sp, step));
         }
-        // SAFETY: the caller's contract.
-        unsafe { (*control).control_mode = control_mode::LEGACY };
+        match host_pid() {
+            // SAFETY: forwarded pointers (the caller's contract) and our setpoint.
+            Some(h) => unsafe { (h.pid)(control, sp, sensors, state, step) },
+            // SAFETY: the caller's contract.
+            None => unsafe { (*control).control_mode = control_mode::LEGACY },
+        }
     }
 }
 

@@ -15,7 +15,9 @@
 //! - The two exchange data through non-blocking sequence locks ([`exchange`]).
 //!
 //! On the host the same code is built with `std` for its tests, and the firmware's functions it
-//! calls (`controllerPid`, `controllerPidInit`, `assertFail`) are replaced by recording stubs.
+//! calls (`controllerPid`, `controllerPidInit`, `assertFail`) are replaced by recording stubs,
+//! or, for the firmware-in-the-loop plant, by a host build of the firmware's own
+//! ([`ffi::firmware::set_host_pid`]).
 
 #![cfg_attr(target_os = "none", no_std)]
 #![warn(missing_docs)]
@@ -26,7 +28,7 @@ pub mod fallback;
 pub mod glue;
 pub mod types;
 
-mod ffi;
+pub mod ffi;
 
 pub use glue::{Glue, Stats, Task, status};
 
