@@ -190,3 +190,87 @@ pub fn fly(
         firmware_asserts: fw.assertions_failed().0,
     })
 }
+
+/// One flight of a firmware-in-the-loop sweep.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SweepFlight {
+    /// The draw (mass, inertia, thrust, wind, gusts, latency, noise; `campaign::Envelope`).
+    pub draw: campaign::Draw,
+    /// Who flew.
+    pub flyer: Flyer,
+    /// The crash, if any.
+    pub crash: Option<Crash>,
+    /// RMS position error of the whole run, m.
+    pub rmse_pos_m: f64,
+    /// RMS position error from the scenario's settling time, m.
+    pub rmse_pos_settled_m: f64,
+    /// Kalman resets.
+    pub kalman_resets: u32,
+}
+
+/// A randomised campaign on the firmware-in-the-loop plant: `runs` draws of the default
+/// envelope (`campaign::Envelope`, the draws of `nanompc sweep` with the same seed), each flown
+/// by every flyer of `flyers` (not [`Flyer::OutOfTree`], whose statics allow one flight per
+/// process), on `threads` threads (each flight loads its own library instance). Rows in draw
+/// order, then flyer order.
+pub fn sweep(
+    name: &str,
+    runs: usize,
+    seed: u64,
+    flyers: &[Flyer],
+    positioning: Positioning,
+    tree: &FirmwareTree,
+    threads: usize,
+) -> Result<Vec<SweepFlight>, FlightError> {
+    if flyers.contains(&Flyer::OutOfTree) {
+        return Err(FlightError::OutOfTreeUsed);
+    }
+    campaign::scenario(name)?;
+    let envelope = campaign::Envelope::default();
+    let base = PlantConfig::default();
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let out: std::sync::Mutex<Vec<(usize, Vec<SweepFlight>)>> = std::sync::Mutex::new(Vec::new());
+    let failure: std::sync::Mutex<Option<FlightError>> = std::sync::Mutex::new(None);
+    std::thread::scope(|s| {
+        for _ in 0..threads.max(1) {
+            s.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    if i >= runs || failure.lock().map(|f| f.is_some()).unwrap_or(true) {
+                        break;
+                    }
+                    let d = envelope.draw(seed, i as u64);
+                    let plant = envelope.apply(&base, &d);
+                    let mut rows = Vec::with_capacity(flyers.len());
+                    for &f in flyers {
+                        match fly(f, name, &plant, positioning, d.run_seed, tree) {
+                            Ok(r) => rows.push(SweepFlight {
+                                draw: d,
+                                flyer: f,
+                                crash: r.crash,
+                                rmse_pos_m: r.summary.metrics.rmse_pos_m,
+                                rmse_pos_settled_m: r.summary.metrics.rmse_pos_settled_m,
+                                kalman_resets: r.kalman_resets,
+                            }),
+                            Err(e) => {
+                                if let Ok(mut g) = failure.lock() {
+                                    *g = Some(e);
+                                }
+                                return;
+                            }
+                        }
+                    }
+                    if let Ok(mut g) = out.lock() {
+                        g.push((i, rows));
+                    }
+                }
+            });
+        }
+    });
+    if let Some(e) = failure.into_inner().ok().flatten() {
+        return Err(e);
+    }
+    let mut v = out.into_inner().unwrap_or_default();
+    v.sort_by_key(|(i, _)| *i);
+    Ok(v.into_iter().flat_map(|(_, r)| r).collect())
+}

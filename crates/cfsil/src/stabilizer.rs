@@ -82,6 +82,25 @@ pub enum Positioning {
         /// Standard deviation per axis, m.
         std_m: f64,
     },
+    /// The paper's Flow deck: the PMW3901 optical flow (accumulated pixel counts every 10 ms,
+    /// integers, noise 2 counts as the deck driver states it) and the VL53L1x downward range
+    /// (every 25 ms up to 4 m, noise `0.0025 (1 + exp(k (d - 2.5)))` m with
+    /// `k = ln(0.2 / 0.0025) / 1.5`, the driver's model). The flow's counts are made from the
+    /// true body velocity, height and rates with the flow measurement model of `mm_flow.c`
+    /// (35 pixels over 0.71674 rad, 10 counts per pixel). No absolute x, y: the position drifts
+    /// with the integrated velocity error.
+    FlowDeck,
+}
+
+/// The VL53L1x's noise model (zranger2.c): standard deviation at range `d`, m.
+pub fn tof_std_m(d: f64) -> f64 {
+    let k = (0.2f64 / 0.0025).ln() / (4.0 - 2.5);
+    0.0025 * (1.0 + (k * (d - 2.5)).exp())
+}
+
+/// Flow counts per (m/s over m) and per (rad/s), for one 10 ms accumulation: `10 dt 35 / 0.71674`.
+fn flow_gain(dt: f64) -> f64 {
+    10.0 * dt * 35.0 / 0.71674
 }
 
 impl Default for Positioning {
@@ -213,6 +232,29 @@ impl Stabilizer for FirmwareStabilizer {
         // 2. Positioning.
         let mut m = Measurements::default();
         match self.positioning {
+            Positioning::FlowDeck => {
+                let r = nanompc_quad::rigid_body::rotation(&i.truth.quat);
+                let r22 = r[2][2];
+                if i.tick.is_multiple_of(25) && r22 > 0.5 {
+                    let d = i.truth.pos[2].max(0.0) / r22;
+                    if d < 4.0 {
+                        let std = tof_std_m(d);
+                        m.tof = Some(((d + std * self.rng.normal()) as f32, std as f32));
+                    }
+                }
+                if i.tick.is_multiple_of(10) {
+                    let dt = 0.01;
+                    let v = i.truth.vel;
+                    let vb: [f64; 3] =
+                        core::array::from_fn(|j| (0..3).map(|k| r[k][j] * v[k]).sum::<f64>());
+                    let z = i.truth.pos[2].max(0.1);
+                    let w = i.truth.rates;
+                    let g = flow_gain(dt);
+                    let px = g * (vb[0] * r22 / z - w[1]) + 2.0 * self.rng.normal();
+                    let py = g * (vb[1] * r22 / z + w[0]) + 2.0 * self.rng.normal();
+                    m.flow = Some(([px.round() as f32, py.round() as f32], dt as f32, 2.0));
+                }
+            }
             Positioning::MotionCapture { rate_hz, std_m } => {
                 let every = (1000.0 / rate_hz).round().max(1.0) as u64;
                 if i.tick.is_multiple_of(every) {

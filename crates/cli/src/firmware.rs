@@ -52,6 +52,31 @@ pub enum FirmwareAction {
         /// Print one JSON object per flight instead of the table.
         #[arg(long)]
         json: bool,
+        /// Positioning: mocap (external position at 100 Hz, 1 mm) or flow (the Flow deck's
+        /// optical flow and downward range, as in the paper).
+        #[arg(long, default_value = "mocap")]
+        positioning: String,
+    },
+    /// A randomised campaign on the firmware-in-the-loop plant (the draws of `nanompc sweep`
+    /// with the same seed): crashes and error distribution per controller.
+    Sweep {
+        /// The checkout.
+        #[command(flatten)]
+        checkout: CheckoutArg,
+        /// Scenario name, flown from the ground.
+        scenario: String,
+        /// Number of draws, each flown by every controller.
+        #[arg(long)]
+        runs: usize,
+        /// Seed of the draws.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Who flies: all (the host NMPC and the four firmware controllers), or one name.
+        #[arg(long, default_value = "all")]
+        controller: String,
+        /// Write one CSV row per flight to FILE.
+        #[arg(long, value_name = "FILE.csv")]
+        out: Option<PathBuf>,
     },
     /// Record the golden traces (the firmware's code on fixed inputs) into a folder; the
     /// project's copies are in crates/sim/tests/golden.
@@ -104,7 +129,35 @@ pub fn cmd_firmware(a: &FirmwareArgs, ctx: &mut Ctx<'_>) -> Result<(), CliError>
             controller,
             seed,
             json,
-        } => fly(checkout, scenario, controller, *seed, *json, ctx),
+            positioning,
+        } => {
+            let p = match positioning.as_str() {
+                "mocap" => Positioning::default(),
+                "flow" => Positioning::FlowDeck,
+                other => {
+                    return Err(CliError::msg(format!(
+                        "--positioning {other}: mocap or flow"
+                    )));
+                }
+            };
+            fly(checkout, scenario, controller, *seed, *json, p, ctx)
+        }
+        FirmwareAction::Sweep {
+            checkout,
+            scenario,
+            runs,
+            seed,
+            controller,
+            out,
+        } => sweep(
+            checkout,
+            scenario,
+            *runs,
+            *seed,
+            controller,
+            out.as_deref(),
+            ctx,
+        ),
         FirmwareAction::Traces { checkout, out } => {
             // The folder is checked before the firmware is compiled.
             std::fs::create_dir_all(out)
@@ -137,27 +190,129 @@ pub fn cmd_firmware(a: &FirmwareArgs, ctx: &mut Ctx<'_>) -> Result<(), CliError>
     }
 }
 
+fn flyers_of(controller: &str) -> Result<Vec<Flyer>, CliError> {
+    match controller {
+        "all" => Ok(Flyer::ALL.to_vec()),
+        "nmpc" => Ok(vec![Flyer::HostNmpc]),
+        "oot" => Ok(vec![Flyer::OutOfTree]),
+        other => match ControllerKind::ALL.iter().find(|k| k.name() == other) {
+            Some(k) => Ok(vec![Flyer::Onboard(*k)]),
+            None => Err(CliError::msg(format!(
+                "--controller {other}: one of all, nmpc, oot, pid, mellinger, brescianini, lee"
+            ))),
+        },
+    }
+}
+
+fn sweep(
+    c: &CheckoutArg,
+    scenario: &str,
+    runs: usize,
+    seed: u64,
+    controller: &str,
+    out: Option<&std::path::Path>,
+    ctx: &mut Ctx<'_>,
+) -> Result<(), CliError> {
+    if runs == 0 {
+        return Err(CliError::msg("--runs must be at least 1"));
+    }
+    let mut flyers = flyers_of(controller)?;
+    if controller == "all" {
+        flyers.retain(|f| *f != Flyer::OutOfTree);
+    }
+    if let Some(p) = out {
+        std::fs::write(p, "").map_err(|e| CliError::msg(format!("{}: {e}", p.display())))?;
+    }
+    let tree = FirmwareTree::locate(c.cf_firmware.as_deref(), None)
+        .map_err(|e| CliError::msg(e.to_string()))?;
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let started = std::time::Instant::now();
+    let rows = flight::sweep(
+        scenario,
+        runs,
+        seed,
+        &flyers,
+        Positioning::default(),
+        &tree,
+        threads,
+    )
+    .map_err(|e| CliError::msg(e.to_string()))?;
+    let secs = started.elapsed().as_secs_f64();
+    let mut text = format!(
+        "{scenario}: {runs} draws of the default envelope, seed {seed}, firmware-in-the-loop plant \
+         (crazyflie-firmware {}), motion capture, from the ground; {} flights in {secs:.0} s\n\
+         {:<24} {:>5} {:>8} {:>11} {:>11} {:>11}\n",
+        tree.commit_label(),
+        rows.len(),
+        "controller",
+        "runs",
+        "crashes",
+        "rmse_med_m",
+        "rmse_p95_m",
+        "rmse_max_m"
+    );
+    for f in &flyers {
+        let mut e: Vec<f64> = rows
+            .iter()
+            .filter(|r| r.flyer == *f)
+            .map(|r| r.rmse_pos_m)
+            .collect();
+        e.sort_by(f64::total_cmp);
+        let crashes = rows
+            .iter()
+            .filter(|r| r.flyer == *f && r.crash.is_some())
+            .count();
+        let q = |p: f64| e[((p * (e.len() - 1) as f64).round() as usize).min(e.len() - 1)];
+        text.push_str(&format!(
+            "{:<24} {:>5} {:>8} {:>11.4} {:>11.4} {:>11.4}\n",
+            f.name(),
+            e.len(),
+            crashes,
+            q(0.5),
+            q(0.95),
+            q(1.0)
+        ));
+    }
+    if let Some(p) = out {
+        let mut csv = String::from(
+            "index,controller,run_seed,crashed,crash_reason,rmse_pos_m,rmse_pos_settled_m,kalman_resets,mass_scale,thrust_scale,wind_x_m_s,wind_y_m_s,latency_ms,noise_scale\n",
+        );
+        for r in &rows {
+            let d = &r.draw;
+            csv.push_str(&format!(
+                "{},{},{},{},{},{:?},{:?},{},{:?},{:?},{:?},{:?},{:?},{:?}\n",
+                d.index,
+                r.flyer.name(),
+                d.run_seed,
+                r.crash.is_some(),
+                r.crash.map(|c| c.reason.as_str()).unwrap_or(""),
+                r.rmse_pos_m,
+                r.rmse_pos_settled_m,
+                r.kalman_resets,
+                d.mass_scale,
+                d.thrust_scale,
+                d.wind_m_s[0],
+                d.wind_m_s[1],
+                d.latency_ms,
+                d.noise_scale
+            ));
+        }
+        std::fs::write(p, csv).map_err(|e| CliError::msg(format!("{}: {e}", p.display())))?;
+        text.push_str(&format!("wrote {} rows to {}\n", rows.len(), p.display()));
+    }
+    w(ctx.out, &text)
+}
+
 fn fly(
     c: &CheckoutArg,
     scenario: &str,
     controller: &str,
     seed: u64,
     json: bool,
+    positioning: Positioning,
     ctx: &mut Ctx<'_>,
 ) -> Result<(), CliError> {
-    let flyers: Vec<Flyer> = match controller {
-        "all" => Flyer::ALL.to_vec(),
-        "nmpc" => vec![Flyer::HostNmpc],
-        "oot" => vec![Flyer::OutOfTree],
-        other => match ControllerKind::ALL.iter().find(|k| k.name() == other) {
-            Some(k) => vec![Flyer::Onboard(*k)],
-            None => {
-                return Err(CliError::msg(format!(
-                    "--controller {other}: one of all, nmpc, oot, pid, mellinger, brescianini, lee"
-                )));
-            }
-        },
-    };
+    let flyers = flyers_of(controller)?;
     nanompc_sim::campaign::scenario(scenario).map_err(|e| {
         CliError::msg(format!(
             "{e}; scenarios: {}",
@@ -170,9 +325,13 @@ fn fly(
     let mut text = String::new();
     if !json {
         text.push_str(&format!(
-            "{scenario}: firmware-in-the-loop plant (crazyflie-firmware {}), motion capture \
-             100 Hz, from the ground, seed {seed}\n{:<24} {:>9} {:>9} {:>10} {:>6} {:>7}\n",
+            "{scenario}: firmware-in-the-loop plant (crazyflie-firmware {}), {}, from the \
+             ground, seed {seed}\n{:<24} {:>9} {:>9} {:>10} {:>6} {:>7}\n",
             tree.commit_label(),
+            match positioning {
+                Positioning::FlowDeck => "Flow deck (optical flow and downward range)",
+                Positioning::MotionCapture { .. } => "motion capture at 100 Hz",
+            },
             "controller",
             "rmse_m",
             "max_m",
@@ -182,7 +341,7 @@ fn fly(
         ));
     }
     for f in flyers {
-        let r = flight::fly(f, scenario, &plant, Positioning::default(), seed, &tree)
+        let r = flight::fly(f, scenario, &plant, positioning, seed, &tree)
             .map_err(|e| CliError::msg(e.to_string()))?;
         let m = &r.summary.metrics;
         if json {
