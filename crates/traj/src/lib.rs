@@ -16,7 +16,10 @@
 //!
 //! The core is `#![no_std]` and never allocates: polynomial trajectories live in fixed-capacity
 //! arrays ([`MAX_PIECES`], [`MAX_WAYPOINTS`], [`MAX_STEPS`]). The `std` feature adds the
-//! trajectory files (module `file`): the Crazyswarm `uav_trajectories` CSV and a plain waypoint CSV.
+//! trajectory files (module `file`): the Crazyswarm `uav_trajectories` CSV and a plain waypoint
+//! CSV, of any length (`PiecewisePolyVec`, `min_snap_vec`), checked on load against what a
+//! Crazyflie can fly ([`MAX_DURATION_S`], [`MAX_POSITION_M`], [`MAX_SPEED_M_S`],
+//! [`MAX_ACCELERATION_M_S2`]).
 //!
 //! ## Rest-to-rest segments
 //! [`Steps`] and [`TakeoffCruiseLand`] move between points along the minimum-snap rest-to-rest
@@ -34,9 +37,13 @@ extern crate std;
 mod error;
 #[cfg(feature = "std")]
 pub mod file;
+mod limits;
 mod min_snap;
 mod poly;
+#[cfg(feature = "std")]
+mod poly_vec;
 mod ramp;
+mod readable;
 mod shapes;
 mod smoothstep;
 mod steps;
@@ -44,10 +51,19 @@ mod takeoff_cruise_land;
 
 pub use error::TrajError;
 #[cfg(feature = "std")]
-pub use file::{FileError, FileErrorKind, FileFormat};
+pub use file::{FileError, FileErrorKind, FileFormat, Floor, Limits, Quantity};
+pub use limits::{
+    FIRMWARE_MAX_PIECES, FLOOR_TOL_M, MAX_ACCELERATION_M_S2, MAX_DURATION_S, MAX_POSITION_M,
+    MAX_SPEED_M_S, MAX_YAW_RAD, MIN_INTERVAL_S, SAMPLES_PER_PIECE,
+};
+#[cfg(feature = "std")]
+pub use min_snap::min_snap_vec;
 pub use min_snap::{MAX_WAYPOINTS, Smoothness, Waypoint, min_jerk, min_snap, smooth_through};
 pub use poly::{CONTINUITY_TOL, MAX_PIECES, Piece, PiecewisePoly};
+#[cfg(feature = "std")]
+pub use poly_vec::PiecewisePolyVec;
 pub use ramp::RampIn;
+pub use readable::Readable;
 pub use shapes::{Circle, FAST_RAMP_S, Figure8, Helix, Hover};
 pub use steps::{MAX_STEPS, Step, Steps};
 pub use takeoff_cruise_land::TakeoffCruiseLand;

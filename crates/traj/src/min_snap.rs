@@ -78,17 +78,57 @@ const AXES: usize = 4;
 /// A Hermite-sized square matrix.
 type Mat = [[f64; H]; H];
 
+/// A block of the block-tridiagonal system.
+type Block = [[f64; B]; B];
+/// A block row's right-hand sides (or unknowns), one column per axis.
+type Rhs = [[f64; AXES]; B];
+
 /// The minimum-`smoothness` trajectory through `waypoints`; errors as [`min_snap`].
 pub fn smooth_through(
     waypoints: &[Waypoint],
     smoothness: Smoothness,
 ) -> Result<PiecewisePoly, TrajError> {
-    let n = waypoints.len();
-    if n < 2 {
-        return Err(TrajError::TooFewWaypoints);
-    }
-    if n > MAX_WAYPOINTS {
+    check_waypoints(waypoints)?;
+    if waypoints.len() > MAX_WAYPOINTS {
         return Err(TrajError::TooManyWaypoints { max: MAX_WAYPOINTS });
+    }
+    let mut w = [[[0.0; B]; B]; MAX_WAYPOINTS];
+    let mut y = [[[0.0; AXES]; B]; MAX_WAYPOINTS];
+    let mut free = [[[0.0; AXES]; B]; MAX_WAYPOINTS];
+    let mut pieces = [Piece::hold([0.0; 3], 0.0, 0.0); MAX_WAYPOINTS - 1];
+    let pieces = &mut pieces[..waypoints.len() - 1];
+    solve_into(waypoints, smoothness, &mut w, &mut y, &mut free, pieces)?;
+    let poly = PiecewisePoly::from_pieces(pieces).map_err(singular)?;
+    Ok(poly.with_start(waypoints[0].t_s))
+}
+
+/// [`min_snap`] through any number of waypoints (feature `std`: the work space and the
+/// trajectory on the heap). Errors as [`min_snap`] except [`TrajError::TooManyWaypoints`].
+#[cfg(feature = "std")]
+pub fn min_snap_vec(waypoints: &[Waypoint]) -> Result<crate::PiecewisePolyVec, TrajError> {
+    use std::vec;
+    check_waypoints(waypoints)?;
+    let n = waypoints.len();
+    let mut w = vec![[[0.0; B]; B]; n];
+    let mut y = vec![[[0.0; AXES]; B]; n];
+    let mut free = vec![[[0.0; AXES]; B]; n];
+    let mut pieces = vec![Piece::hold([0.0; 3], 0.0, 0.0); n - 1];
+    solve_into(
+        waypoints,
+        Smoothness::MinSnap,
+        &mut w,
+        &mut y,
+        &mut free,
+        &mut pieces,
+    )?;
+    let poly = crate::PiecewisePolyVec::from_pieces(pieces).map_err(singular)?;
+    Ok(poly.with_start(waypoints[0].t_s))
+}
+
+/// At least two waypoints, finite, times strictly increasing.
+fn check_waypoints(waypoints: &[Waypoint]) -> Result<(), TrajError> {
+    if waypoints.len() < 2 {
+        return Err(TrajError::TooFewWaypoints);
     }
     for (i, w) in waypoints.iter().enumerate() {
         if !(w.t_s.is_finite() && w.yaw.is_finite() && w.pos.iter().all(|v| v.is_finite())) {
@@ -98,6 +138,31 @@ pub fn smooth_through(
             return Err(TrajError::TimesNotIncreasing { index: i });
         }
     }
+    Ok(())
+}
+
+/// Pieces that do not make a trajectory came from a system that could not be solved.
+fn singular(e: TrajError) -> TrajError {
+    match e {
+        TrajError::NonFiniteCoefficient { .. } | TrajError::Discontinuous { .. } => {
+            TrajError::Singular
+        }
+        other => other,
+    }
+}
+
+/// The pieces through `waypoints` (checked by [`check_waypoints`]) into `pieces`
+/// (`waypoints.len() - 1` of them), with `w`, `y` and `free` (at least `waypoints.len()` each)
+/// as work space.
+fn solve_into(
+    waypoints: &[Waypoint],
+    smoothness: Smoothness,
+    w: &mut [Block],
+    y: &mut [Rhs],
+    free: &mut [Rhs],
+    pieces: &mut [Piece],
+) -> Result<(), TrajError> {
+    let n = waypoints.len();
     let r = smoothness.order();
     let nb = r - 1;
     let m = n - 1; // segments
@@ -114,11 +179,8 @@ pub fn smooth_through(
     };
 
     // Free derivatives (orders 1..r-1) at interior knots 1..m-1; fixed zero at knots 0 and m.
-    let mut free = [[[0.0; AXES]; B]; MAX_WAYPOINTS];
     if m >= 2 {
         // Block Thomas. w[i] is the eliminated diagonal block, y[i] the eliminated right side.
-        let mut w = [[[0.0; B]; B]; MAX_WAYPOINTS];
-        let mut y = [[[0.0; AXES]; B]; MAX_WAYPOINTS];
         for i in 1..m {
             let mut d = [[0.0; B]; B];
             let mut rhs = [[0.0; AXES]; B];
@@ -181,7 +243,6 @@ pub fn smooth_through(
     }
 
     // Hermite data to coefficients, piece by piece.
-    let mut pieces = [Piece::hold([0.0; 3], 0.0, 0.0); MAX_WAYPOINTS - 1];
     for s in 0..m {
         let t = dur(s);
         let (p0, p1) = (value(s), value(s + 1));
@@ -205,13 +266,7 @@ pub fn smooth_through(
             coeffs,
         };
     }
-    let poly = PiecewisePoly::from_pieces(&pieces[..m]).map_err(|e| match e {
-        TrajError::NonFiniteCoefficient { .. } | TrajError::Discontinuous { .. } => {
-            TrajError::Singular
-        }
-        other => other,
-    })?;
-    Ok(poly.with_start(waypoints[0].t_s))
+    Ok(())
 }
 
 fn powi(x: f64, n: i32) -> f64 {

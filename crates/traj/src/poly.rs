@@ -4,7 +4,8 @@
 
 use crate::{Sample, TrajError, Trajectory};
 
-/// Default capacity of a [`PiecewisePoly`] in pieces (the firmware's trajectory memory holds 31).
+/// Default capacity of a [`PiecewisePoly`] in pieces (the firmware's trajectory memory holds
+/// [`crate::FIRMWARE_MAX_PIECES`]; `PiecewisePolyVec`, with the `std` feature, holds any number).
 pub const MAX_PIECES: usize = 64;
 
 /// Largest position gap in m (yaw gap in rad) accepted between the end of one piece and the start
@@ -120,23 +121,10 @@ impl<const N: usize> PiecewisePoly<N> {
     /// [`TrajError::NonFiniteCoefficient`], [`TrajError::Discontinuous`] (the first gap beyond
     /// [`CONTINUITY_TOL`]).
     pub fn from_pieces(pieces: &[Piece]) -> Result<Self, TrajError> {
-        if pieces.is_empty() {
-            return Err(TrajError::NoPieces);
-        }
         if pieces.len() > N {
             return Err(TrajError::TooManyPieces { max: N });
         }
-        for (i, p) in pieces.iter().enumerate() {
-            if !(p.duration_s > 0.0 && p.duration_s.is_finite()) {
-                return Err(TrajError::BadDuration { piece: i });
-            }
-            if !p.coeffs.iter().flatten().all(|c| c.is_finite()) {
-                return Err(TrajError::NonFiniteCoefficient { piece: i });
-            }
-        }
-        if let Some(e) = first_gap(pieces) {
-            return Err(e);
-        }
+        check_pieces(pieces)?;
         let mut out = Self {
             pieces: [Piece::hold([0.0; 3], 0.0, 0.0); N],
             knots: [0.0; N],
@@ -158,12 +146,11 @@ impl<const N: usize> PiecewisePoly<N> {
 
     fn set_start(&mut self, start_s: f64) {
         self.start_s = start_s;
-        let mut t = start_s;
-        for i in 0..self.len {
-            self.knots[i] = t;
-            t += self.pieces[i].duration_s;
-        }
-        self.end_s = t;
+        self.end_s = fill_knots(
+            &self.pieces[..self.len],
+            &mut self.knots[..self.len],
+            start_s,
+        );
     }
 
     /// The pieces.
@@ -200,19 +187,72 @@ impl<const N: usize> PiecewisePoly<N> {
     }
 
     /// Index of the piece holding `t` (the last one whose start is not after `t`).
+    #[cfg(test)]
     fn piece_at(&self, t: f64) -> usize {
-        // Binary search for the last knot <= t.
-        let (mut lo, mut hi) = (0, self.len);
-        while hi - lo > 1 {
-            let mid = (lo + hi) / 2;
-            if self.knots[mid] <= t {
-                lo = mid;
-            } else {
-                hi = mid;
-            }
-        }
-        lo
+        piece_at(&self.knots[..self.len], t)
     }
+}
+
+/// The checks of [`PiecewisePoly::from_pieces`] other than the capacity.
+pub(crate) fn check_pieces(pieces: &[Piece]) -> Result<(), TrajError> {
+    if pieces.is_empty() {
+        return Err(TrajError::NoPieces);
+    }
+    for (i, p) in pieces.iter().enumerate() {
+        if !(p.duration_s > 0.0 && p.duration_s.is_finite()) {
+            return Err(TrajError::BadDuration { piece: i });
+        }
+        if !p.coeffs.iter().flatten().all(|c| c.is_finite()) {
+            return Err(TrajError::NonFiniteCoefficient { piece: i });
+        }
+    }
+    match first_gap(pieces) {
+        Some(e) => Err(e),
+        None => Ok(()),
+    }
+}
+
+/// Writes the start time of every piece into `knots` (from `start_s` on); returns the end time.
+pub(crate) fn fill_knots(pieces: &[Piece], knots: &mut [f64], start_s: f64) -> f64 {
+    let mut t = start_s;
+    for (k, p) in knots.iter_mut().zip(pieces) {
+        *k = t;
+        t += p.duration_s;
+    }
+    t
+}
+
+/// Index of the piece holding `t`: the last knot not after `t` (0 before the first).
+fn piece_at(knots: &[f64], t: f64) -> usize {
+    // Binary search for the last knot <= t.
+    let (mut lo, mut hi) = (0, knots.len());
+    while hi - lo > 1 {
+        let mid = (lo + hi) / 2;
+        if knots[mid] <= t {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    lo
+}
+
+/// The reference at `t` of `pieces` starting at `knots` and ending at `end_s`: the first point
+/// at rest before the start, the last point at rest from the end on.
+pub(crate) fn sample_pieces(pieces: &[Piece], knots: &[f64], end_s: f64, t: f64) -> Sample {
+    let (Some(first), Some(last)) = (pieces.first(), pieces.last()) else {
+        return Sample::default();
+    };
+    if !(t >= knots[0]) {
+        let p = first.start();
+        return Sample::at_rest([p[0], p[1], p[2]], p[3]);
+    }
+    if t >= end_s {
+        let p = last.end();
+        return Sample::at_rest([p[0], p[1], p[2]], p[3]);
+    }
+    let i = piece_at(knots, t);
+    pieces[i].eval(t - knots[i])
 }
 
 /// The first join where a piece does not start where the previous one ends.
@@ -239,19 +279,12 @@ pub(crate) fn first_gap(pieces: &[Piece]) -> Option<TrajError> {
 
 impl<const N: usize> Trajectory for PiecewisePoly<N> {
     fn sample(&self, t: f64) -> Sample {
-        if self.len == 0 {
-            return Sample::default();
-        }
-        if !(t >= self.start_s) {
-            let p = self.pieces[0].start();
-            return Sample::at_rest([p[0], p[1], p[2]], p[3]);
-        }
-        if t >= self.end_s {
-            let p = self.pieces[self.len - 1].end();
-            return Sample::at_rest([p[0], p[1], p[2]], p[3]);
-        }
-        let i = self.piece_at(t);
-        self.pieces[i].eval(t - self.knots[i])
+        sample_pieces(
+            &self.pieces[..self.len],
+            &self.knots[..self.len],
+            self.end_s,
+            t,
+        )
     }
 
     fn duration_s(&self) -> Option<f64> {

@@ -302,13 +302,17 @@ fn bad_uav_files_name_file_line_and_column() {
     expect(&e, "h.csv", 2, 1, "Duration");
     assert_eq!(e.kind, FileErrorKind::TooFewRows { found: 0, min: 1 });
 
-    // Too many pieces for the fixed capacity: the first row too many is named.
+    // More pieces than the fixed capacity: `parse` takes them all; the fixed-capacity reader
+    // names the first row too many.
     let mut text = format!("{h}\n");
     for _ in 0..=MAX_PIECES {
         text.push_str(&ok);
         text.push('\n');
     }
-    let e = error_of(&text, "i.csv");
+    let p = file::parse(&text, "i.csv").unwrap();
+    assert_eq!(p.len(), MAX_PIECES + 1);
+    assert_close("end", p.end_s(), (MAX_PIECES + 1) as f64, 1e-12);
+    let e = PiecewisePoly::from_uav_trajectories_str(&text, "i.csv").unwrap_err();
     expect(&e, "i.csv", MAX_PIECES + 2, 1, "Duration");
     assert_eq!(e.kind, FileErrorKind::TooManyRows { max: MAX_PIECES });
 
@@ -343,12 +347,23 @@ fn bad_waypoint_files_name_file_line_and_column() {
     // Non-numeric cell.
     let e = error_of("t,x,y,z\n0,0,0,1\n1,1,one,1\n", "w5.csv");
     expect(&e, "w5.csv", 3, 3, "y");
-    // Too many waypoints for the fixed capacity.
+    // More waypoints than the fixed capacity: `parse` takes them all (through every one); the
+    // fixed-capacity reader names the first row too many.
     let mut text = String::from("t,x,y,z\n");
     for i in 0..=MAX_WAYPOINTS {
-        text.push_str(&format!("{i},0,0,1\n"));
+        text.push_str(&format!("{i},{},0,1\n", (i % 3) as f64 * 0.5));
     }
-    let e = error_of(&text, "w6.csv");
+    let p = file::parse(&text, "w6.csv").unwrap();
+    assert_eq!(p.len(), MAX_WAYPOINTS);
+    for i in 0..=MAX_WAYPOINTS {
+        assert_close(
+            "through",
+            p.sample(i as f64).pos[0],
+            (i % 3) as f64 * 0.5,
+            1e-9,
+        );
+    }
+    let e = PiecewisePoly::from_waypoints_str(&text, "w6.csv").unwrap_err();
     expect(&e, "w6.csv", MAX_WAYPOINTS + 2, 1, "t");
     assert_eq!(e.kind, FileErrorKind::TooManyRows { max: MAX_WAYPOINTS });
 }
@@ -378,4 +393,111 @@ fn unknown_unreadable_and_bad_files_on_disk() {
     // The error is a std error.
     let boxed: Box<dyn std::error::Error> = Box::new(e);
     assert!(boxed.to_string().contains("bad_discontinuous.csv"));
+}
+
+#[test]
+fn limits_refuse_what_no_quadrotor_flies_at_the_cell_or_the_piece() {
+    use nanompc_traj::{Floor, Limits};
+    // Cells out of range: the cell itself.
+    let e = error_of("t,x,y,z\n0,0,0,1\n1e6,1,0,1\n", "t.csv");
+    expect(&e, "t.csv", 3, 1, "t");
+    assert!(
+        e.to_string()
+            .contains("1e6 s is out of range: allowed [0, 3600] s"),
+        "{e}"
+    );
+    let e = error_of("t,x,y,z\n0,0,0,1\n1,1e300,0,1\n2,0,0,1\n", "x.csv");
+    expect(&e, "x.csv", 3, 2, "x");
+    assert!(
+        e.to_string()
+            .contains("1e300 m is out of range: allowed [-1000, 1000] m"),
+        "{e}"
+    );
+    // Waypoints too close in time for the distance: the speed, at the segment's end row and the
+    // axis that moves.
+    let e = error_of("t,x,y,z\n0,0,0,1\n2,0,25,1\n", "v.csv");
+    expect(&e, "v.csv", 3, 3, "y");
+    match e.kind {
+        FileErrorKind::NotFlyable {
+            quantity,
+            value,
+            max,
+            ..
+        } => {
+            // Minimum snap from rest to rest over 25 m in 2 s peaks at 2.1875 * 25 / 2 =
+            // 27.3 m/s (and 7.5132 * 25 / 4 = 47 m/s^2); the first sample beyond 20 m/s is
+            // reported.
+            assert_eq!((quantity.name(), max), ("speed", 20.0));
+            assert!(value > 20.0 && value < 27.35, "{value}");
+        }
+        k => panic!("{k:?}"),
+    }
+    // A 1 ms-apart pair of waypoints.
+    let e = error_of("t,x,y,z\n0,0,0,1\n0.0005,0,0,1\n", "dt.csv");
+    expect(&e, "dt.csv", 3, 1, "t");
+    assert!(
+        matches!(e.kind, FileErrorKind::IntervalTooShort { .. }),
+        "{e}"
+    );
+    // Polynomials: a coefficient of 1e12 on x^3 of a 2 s piece (the position at its end is
+    // 8e12 m), at the row and the column of x^0.
+    let h = uav_header();
+    let mut cells: Vec<String> = hold_row("2", 0.0, 0.0, 1.0)
+        .split(',')
+        .map(String::from)
+        .collect();
+    cells[4] = "1e12".into();
+    let e = error_of(&format!("{h}\n{}\n", cells.join(",")), "c.csv");
+    expect(&e, "c.csv", 2, 2, "x^0");
+    assert!(e.to_string().contains("position"), "{e}");
+    // A speed of 25 m/s in y from the start: the column y^1.
+    let mut cells: Vec<String> = hold_row("1", 0.0, 0.0, 1.0)
+        .split(',')
+        .map(String::from)
+        .collect();
+    cells[10] = "25".into();
+    let e = error_of(&format!("{h}\n{}\n", cells.join(",")), "s.csv");
+    expect(&e, "s.csv", 2, 11, "y^1");
+    match e.kind {
+        FileErrorKind::NotFlyable {
+            quantity,
+            value,
+            t_s,
+            ..
+        } => {
+            assert_eq!((quantity.name(), t_s), ("speed", 0.0));
+            assert_close("speed", value, 25.0, 1e-12);
+        }
+        k => panic!("{k:?}"),
+    }
+    // Durations whose sum passes the cap (or overflows): the row where it does.
+    let e = error_of(
+        &format!(
+            "{h}\n{}\n{}\n",
+            hold_row("3000", 0.0, 0.0, 1.0),
+            hold_row("1e308", 0.0, 0.0, 1.0)
+        ),
+        "d.csv",
+    );
+    expect(&e, "d.csv", 3, 1, "Duration");
+    assert!(e.to_string().contains("allowed at most 3600 s"), "{e}");
+    assert!(e.to_string().contains("1e308"), "{e}");
+    // A floor: a waypoint below it at its z cell; without a floor the same file loads.
+    let below = "t,x,y,z\n0,0,0,1\n3,0,0,-5\n";
+    assert!(file::parse(below, "f.csv").is_ok());
+    let ground = Limits::default().with_floor(Some(Floor {
+        z_m: 0.0,
+        what: "the ground",
+    }));
+    let e = file::parse_with(below, "f.csv", &ground).unwrap_err();
+    expect(&e, "f.csv", 3, 4, "z");
+    assert!(
+        e.to_string()
+            .contains("below the floor z = 0 m (the ground)"),
+        "{e}"
+    );
+    // Bytes that are not UTF-8: where the first bad byte is.
+    let e = file::parse_bytes(b"t,x,y,z\n0,0,\xff,1\n", "b.csv").unwrap_err();
+    expect(&e, "b.csv", 2, 5, "");
+    assert_eq!(e.kind, FileErrorKind::NotUtf8);
 }
