@@ -35,7 +35,7 @@ impl BenchScenario {
 #[derive(Args, Debug, Clone)]
 pub struct BenchArgs {
     /// Shooting intervals N over tf = 1 s (the reference problem: 10, 20 or 50).
-    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..=400))]
+    #[arg(long, default_value_t = 10, allow_negative_numbers = true, value_parser = clap::value_parser!(u32).range(1..=400))]
     pub horizon: u32,
     /// Which closed loop of the reference problem to time.
     #[arg(long, value_enum, default_value_t = BenchScenario::Helix)]
@@ -43,7 +43,7 @@ pub struct BenchArgs {
     /// Repetitions of the whole 20 s closed loop; times are pooled over all of them, and "best
     /// step" takes each step's least time over them (the solver without the machine's
     /// interruptions).
-    #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u32).range(1..=10000))]
+    #[arg(long, default_value_t = 5, allow_negative_numbers = true, value_parser = clap::value_parser!(u32).range(1..=10000))]
     pub reps: u32,
     /// QP method.
     #[arg(long, value_enum, default_value_t = QpArg::Auto)]

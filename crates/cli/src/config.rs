@@ -13,10 +13,69 @@ use nanompc_sim::nmpc::{ConstraintConfig, NmpcConfig, ReferenceMode, Sensitiviti
 use nanompc_sim::obstacle_plant::ObstacleSource;
 use nanompc_sim::plant13::PlantConfig;
 use nanompc_sim::scenario::{self, Scenario};
-use nanompc_traj::{Circle, Figure8, Helix, RampIn, Step, Steps, TakeoffCruiseLand};
+use nanompc_traj::{
+    Circle, Figure8, Floor, Helix, Limits, MAX_DURATION_S, MAX_POSITION_M, RampIn, Readable, Step,
+    Steps, TakeoffCruiseLand,
+};
 use serde::Deserialize;
 use std::fmt::Write as _;
+use std::ops::RangeInclusive;
 use std::path::{Path, PathBuf};
+
+/// Shooting intervals N (`horizon.n`, `--horizon`).
+pub const HORIZON_N: RangeInclusive<usize> = 1..=400;
+/// Runge-Kutta stages (`integrator.stages`, `--rk-stages`).
+pub const RK_STAGES: RangeInclusive<usize> = 1..=4;
+/// Runge-Kutta steps per shooting interval (`integrator.steps`, `--rk-steps`).
+pub const RK_STEPS: RangeInclusive<usize> = 1..=100;
+/// QP iteration limit (`solver.qp_max_iter`, `--qp-max-iter`).
+pub const QP_MAX_ITER: RangeInclusive<usize> = 1..=1000;
+/// Plant steps per control period (`plant.substeps`, `--substeps`).
+pub const SUBSTEPS: RangeInclusive<usize> = 1..=1000;
+/// Slowest control rate in Hz: `controller.rate_hz`, or N / tf without it.
+pub const MIN_RATE_HZ: f64 = 0.1;
+/// Fastest control rate in Hz: `controller.rate_hz`, or N / tf without it (a run of
+/// [`MAX_DURATION_S`] is then at most 3.6 million control steps).
+pub const MAX_RATE_HZ: f64 = 1000.0;
+
+/// The message of a whole number `v` outside `range`.
+pub fn whole_out_of_range(v: impl std::fmt::Display, range: &RangeInclusive<usize>) -> String {
+    format!(
+        "{v} is out of range: allowed {}..={}",
+        range.start(),
+        range.end()
+    )
+}
+
+/// A command-line parser of a whole number that is refused only where no `usize` can hold it
+/// (negative, too large), naming `range`, the values the key allows (checked with the others on
+/// resolve). Negative numbers reach it as values (`allow_negative_numbers`).
+pub fn whole(
+    range: RangeInclusive<usize>,
+) -> impl Fn(&str) -> Result<usize, String> + Clone + Send + Sync + 'static {
+    move |s: &str| {
+        let v: i128 = s
+            .trim()
+            .parse()
+            .map_err(|_| format!("`{s}` is not a whole number: allowed {range:?}"))?;
+        usize::try_from(v).map_err(|_| whole_out_of_range(v, &range))
+    }
+}
+
+/// As [`whole`], refusing every value outside `range` at once (for commands without a
+/// configuration file).
+pub fn whole_in(
+    range: RangeInclusive<usize>,
+) -> impl Fn(&str) -> Result<usize, String> + Clone + Send + Sync + 'static {
+    move |s: &str| {
+        let v = whole(range.clone())(s)?;
+        if range.contains(&v) {
+            Ok(v)
+        } else {
+            Err(whole_out_of_range(v, &range))
+        }
+    }
+}
 
 /// The named presets.
 pub const PRESETS: [&str; 3] = ["default", "reference", "paper"];
@@ -696,9 +755,28 @@ pub struct ConfigFile {
 impl ConfigFile {
     /// Reads and parses `path` (syntax, types and unknown keys; ranges are checked on resolve).
     pub fn load(path: &Path) -> Result<Self, CliError> {
-        let text = std::fs::read_to_string(path)
+        let bytes = std::fs::read(path)
             .map_err(|e| CliError::msg(format!("{}: cannot read: {e}", path.display())))?;
-        Self::parse(&text, path)
+        Self::parse_bytes(&bytes, path)
+    }
+
+    /// [`ConfigFile::parse`] of a file's bytes: the first byte that is not UTF-8 is an error at
+    /// its line and column.
+    pub fn parse_bytes(bytes: &[u8], path: &Path) -> Result<Self, CliError> {
+        match std::str::from_utf8(bytes) {
+            Ok(text) => Self::parse(text, path),
+            Err(e) => {
+                let good = String::from_utf8_lossy(&bytes[..e.valid_up_to()]);
+                let (line, column) = line_col(&good, good.len());
+                Err(CliError::Config {
+                    file: Some(path.display().to_string()),
+                    line,
+                    column,
+                    key: None,
+                    message: "not UTF-8 text".into(),
+                })
+            }
+        }
     }
 
     /// Parses configuration text; `path` names it in messages and anchors relative paths.
@@ -734,7 +812,11 @@ impl ConfigFile {
 
 /// 1-based line and column of byte `offset` in `text`.
 fn line_col(text: &str, offset: usize) -> (usize, usize) {
-    let before = &text[..offset.min(text.len())];
+    let mut offset = offset.min(text.len());
+    while !text.is_char_boundary(offset) {
+        offset -= 1;
+    }
+    let before = &text[..offset];
     let line = before.matches('\n').count() + 1;
     let col = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
     (line, col)
@@ -1279,7 +1361,7 @@ impl RunSpec {
                 "bounds.thrust_max_n",
                 format!(
                     "{} N cannot hold the vehicle: allowed ({hover:.6}, 100] N (above the hover thrust m g)",
-                    b.thrust_max_n
+                    Readable(b.thrust_max_n)
                 ),
             );
         }
@@ -1290,7 +1372,7 @@ impl RunSpec {
             Closed(100.0),
             "rad/s",
         );
-        c.int("horizon.n", self.horizon.n, 1, 400);
+        c.int("horizon.n", self.horizon.n, &HORIZON_N);
         c.real(
             "horizon.tf_s",
             self.horizon.tf_s,
@@ -1298,8 +1380,33 @@ impl RunSpec {
             Closed(60.0),
             "s",
         );
-        if let Some(r) = self.controller.rate_hz {
-            c.real("controller.rate_hz", r, Closed(0.1), Closed(1000.0), "Hz");
+        match self.controller.rate_hz {
+            Some(r) => c.real(
+                "controller.rate_hz",
+                r,
+                Closed(MIN_RATE_HZ),
+                Closed(MAX_RATE_HZ),
+                "Hz",
+            ),
+            None if c.ok() => {
+                let (n, tf) = (self.horizon.n, self.horizon.tf_s);
+                let rate = n as f64 / tf;
+                if !(MIN_RATE_HZ..=MAX_RATE_HZ).contains(&rate) {
+                    c.fail(
+                        "horizon.tf_s",
+                        format!(
+                            "N / tf = {n} / {} s = {} Hz, the control rate (one shooting \
+                             interval; controller.rate_hz is not set), is out of range: allowed \
+                             [{}, {}] Hz",
+                            Readable(tf),
+                            Readable(rate),
+                            Readable(MIN_RATE_HZ),
+                            Readable(MAX_RATE_HZ)
+                        ),
+                    );
+                }
+            }
+            None => {}
         }
         for (i, w) in self.cost.w_stage.iter().enumerate() {
             if i >= 10 {
@@ -1329,8 +1436,8 @@ impl RunSpec {
                 "",
             );
         }
-        c.int("integrator.stages", self.integrator.stages, 1, 4);
-        c.int("integrator.steps", self.integrator.steps, 1, 100);
+        c.int("integrator.stages", self.integrator.stages, &RK_STAGES);
+        c.int("integrator.steps", self.integrator.steps, &RK_STEPS);
         c.real(
             "solver.qp_tol",
             self.solver.qp_tol,
@@ -1338,8 +1445,8 @@ impl RunSpec {
             Closed(1e-2),
             "",
         );
-        c.int("solver.qp_max_iter", self.solver.qp_max_iter, 1, 1000);
-        c.int("plant.substeps", self.plant.substeps, 1, 1000);
+        c.int("solver.qp_max_iter", self.solver.qp_max_iter, &QP_MAX_ITER);
+        c.int("plant.substeps", self.plant.substeps, &SUBSTEPS);
         self.validate_constraints(&mut c);
         self.validate_scenario(&mut c);
         c.finish()
@@ -1386,7 +1493,8 @@ impl RunSpec {
                 "constraints.l2",
                 format!(
                     "l1 = {} and l2 = {}: allowed l1, l2 in [0, inf), not both 0, finite sum",
-                    k.l1, k.l2
+                    Readable(k.l1),
+                    Readable(k.l2)
                 ),
             );
         }
@@ -1422,10 +1530,16 @@ impl RunSpec {
             );
         }
         if let Some(d) = sc.duration_s {
-            c.real("scenario.duration_s", d, Open(0.0), Closed(3600.0), "s");
+            c.real(
+                "scenario.duration_s",
+                d,
+                Open(0.0),
+                Closed(MAX_DURATION_S),
+                "s (the longest run)",
+            );
         }
         if let Some(t) = sc.settled_from_s {
-            let hi = sc.duration_s.unwrap_or(3600.0);
+            let hi = sc.duration_s.unwrap_or(MAX_DURATION_S);
             c.real(
                 "scenario.settled_from_s",
                 t,
@@ -1435,13 +1549,20 @@ impl RunSpec {
             );
         }
         if let Some(p) = sc.start {
-            c.vec("scenario.start", &p, Closed(-1000.0), Closed(1000.0), "m");
+            c.vec(
+                "scenario.start",
+                &p,
+                Closed(-MAX_POSITION_M),
+                Closed(MAX_POSITION_M),
+                "m",
+            );
         }
         let key = |k: &str| match sc.params.table() {
             Some(t) => format!("scenario.{t}.{k}"),
             None => format!("scenario.{k}"),
         };
-        const BIG: f64 = 1000.0;
+        const BIG: f64 = MAX_POSITION_M;
+        const T_MAX: f64 = MAX_DURATION_S;
         match &sc.params {
             ScenarioParams::Hover(p) => c.vec(&key("pos"), &p.pos, Closed(-BIG), Closed(BIG), "m"),
             ScenarioParams::Steps(p) => {
@@ -1469,7 +1590,7 @@ impl RunSpec {
                         &format!("{}[{i}].at_s", key("moves")),
                         m.at_s,
                         Closed(free.max(-BIG)),
-                        Closed(3600.0),
+                        Closed(T_MAX),
                         "s (after the previous move has ended)",
                     );
                     c.real(
@@ -1483,7 +1604,7 @@ impl RunSpec {
                         &format!("{}[{i}].transition_s", key("moves")),
                         m.transition_s,
                         Closed(0.0),
-                        Closed(3600.0),
+                        Closed(T_MAX),
                         "s",
                     );
                     free = m.at_s + m.transition_s;
@@ -1505,10 +1626,10 @@ impl RunSpec {
                     ("cruise_s", p.cruise_s),
                     ("land_s", p.land_s),
                 ] {
-                    c.real(&key(k), v, Open(0.0), Closed(3600.0), "s");
+                    c.real(&key(k), v, Open(0.0), Closed(T_MAX), "s");
                 }
                 for (k, v) in [("hover_s", p.hover_s), ("ground_s", p.ground_s)] {
-                    c.real(&key(k), v, Closed(0.0), Closed(3600.0), "s");
+                    c.real(&key(k), v, Closed(0.0), Closed(T_MAX), "s");
                 }
                 c.real(&key("yaw_rad"), p.yaw_rad, Closed(-BIG), Closed(BIG), "rad");
             }
@@ -1521,7 +1642,7 @@ impl RunSpec {
                     Closed(100.0),
                     "m",
                 );
-                c.real(&key("period_s"), p.period_s, Open(0.0), Closed(3600.0), "s");
+                c.real(&key("period_s"), p.period_s, Open(0.0), Closed(T_MAX), "s");
                 c.real(&key("z0_m"), p.z0_m, Closed(-BIG), Closed(BIG), "m");
                 c.real(
                     &key("climb_m_s"),
@@ -1541,14 +1662,14 @@ impl RunSpec {
                     Closed(100.0),
                     "m",
                 );
-                c.real(&key("period_s"), p.period_s, Open(0.0), Closed(3600.0), "s");
+                c.real(&key("period_s"), p.period_s, Open(0.0), Closed(T_MAX), "s");
                 c.real(&key("height_m"), p.height_m, Closed(-BIG), Closed(BIG), "m");
             }
             ScenarioParams::Figure8(p) => {
                 c.vec(&key("centre"), &p.centre, Closed(-BIG), Closed(BIG), "m");
                 c.real(&key("amp_x_m"), p.amp_x_m, Closed(0.0), Closed(100.0), "m");
                 c.real(&key("amp_y_m"), p.amp_y_m, Closed(0.0), Closed(100.0), "m");
-                c.real(&key("period_s"), p.period_s, Open(0.0), Closed(3600.0), "s");
+                c.real(&key("period_s"), p.period_s, Open(0.0), Closed(T_MAX), "s");
                 c.real(&key("height_m"), p.height_m, Closed(-BIG), Closed(BIG), "m");
                 c.real(&key("ramp_s"), p.ramp_s, Closed(0.0), Closed(60.0), "s");
             }
@@ -1602,6 +1723,27 @@ impl RunSpec {
             }
         });
         c
+    }
+
+    /// What a trajectory file is checked against: [`Limits::default`] with the floor of this
+    /// run, if any: the ground (z = 0) on the realistic plant, and the NMPC's altitude floor
+    /// (`constraints.z_min_m`) when `[constraints] enabled = "on"` with `floor = true`; the
+    /// higher of the two. The ideal plant without the floor constraint has none.
+    pub fn file_limits(&self) -> Limits {
+        let ground = (self.plant.kind == PlantKind::Realistic).then_some(Floor {
+            z_m: 0.0,
+            what: "the ground the realistic plant stands on",
+        });
+        let k = &self.constraints;
+        let nmpc = (k.enabled == ConstraintsArg::On && k.floor).then_some(Floor {
+            z_m: k.z_min_m,
+            what: "constraints.z_min_m, the NMPC's altitude floor",
+        });
+        let floor = match (ground, nmpc) {
+            (Some(g), Some(n)) => Some(if n.z_m > g.z_m { n } else { g }),
+            (g, n) => g.or(n),
+        };
+        Limits::default().with_floor(floor)
     }
 
     /// The plant's description in summaries.
@@ -1707,7 +1849,7 @@ impl RunSpec {
                     .path
                     .as_ref()
                     .ok_or_else(|| CliError::msg("scenario `file` needs `path`".to_string()))?;
-                Scenario::from_file(path).map_err(CliError::Trajectory)?
+                Scenario::from_file_with(path, &self.file_limits()).map_err(CliError::Trajectory)?
             }
         };
         if let Some(d) = sc.duration_s {
@@ -2162,13 +2304,7 @@ impl Checker {
                 Open(h) => (')', h),
                 Closed(h) => (']', h),
             };
-            let fmt = |x: f64| {
-                if x == f64::NEG_INFINITY {
-                    "-inf".to_string()
-                } else {
-                    format!("{x}")
-                }
-            };
+            let fmt = |x: f64| Readable(x).to_string();
             let unit = if unit.is_empty() {
                 String::new()
             } else {
@@ -2177,16 +2313,17 @@ impl Checker {
             self.fail(
                 key,
                 format!(
-                    "{v} is out of range: allowed {lb}{}, {}{hb}{unit}",
+                    "{} is out of range: allowed {lb}{}, {}{hb}{unit}",
+                    fmt(v),
                     fmt(l),
                     fmt(h)
                 ),
             );
         }
     }
-    fn int(&mut self, key: &str, v: usize, lo: usize, hi: usize) {
-        if !(lo..=hi).contains(&v) {
-            self.fail(key, format!("{v} is out of range: allowed {lo}..={hi}"));
+    fn int(&mut self, key: &str, v: usize, range: &RangeInclusive<usize>) {
+        if !range.contains(&v) {
+            self.fail(key, whole_out_of_range(v, range));
         }
     }
     fn vec(&mut self, key: &str, v: &[f64], lo: End, hi: End, unit: &str) {

@@ -107,34 +107,34 @@ pub struct SimArgs {
     #[arg(long, value_name = "NAME")]
     pub vehicle: Option<String>,
     /// Vehicle mass in kg.
-    #[arg(long, value_name = "KG")]
+    #[arg(long, value_name = "KG", allow_negative_numbers = true)]
     pub mass: Option<f64>,
     /// Lower thrust bound in N.
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
     pub thrust_min: Option<f64>,
     /// Upper thrust bound in N.
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
     pub thrust_max: Option<f64>,
     /// Body-rate bound in rad/s.
-    #[arg(long, value_name = "RAD_S")]
+    #[arg(long, value_name = "RAD_S", allow_negative_numbers = true)]
     pub rate_max: Option<f64>,
     /// Shooting intervals N.
-    #[arg(long)]
+    #[arg(long, value_name = "N", allow_negative_numbers = true, value_parser = config::whole(config::HORIZON_N))]
     pub horizon: Option<usize>,
     /// Horizon length tf in seconds.
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
     pub tf: Option<f64>,
     /// Control rate in Hz (default: one shooting interval, N / tf).
-    #[arg(long, value_name = "HZ")]
+    #[arg(long, value_name = "HZ", allow_negative_numbers = true)]
     pub rate: Option<f64>,
     /// Stage reference: plain (hover attitude, m g) or flat (differential flatness).
     #[arg(long, value_enum)]
     pub reference: Option<ReferenceArg>,
     /// Runge-Kutta stages: 1 Euler, 2 midpoint, 3 Kutta, 4 classic RK4.
-    #[arg(long)]
+    #[arg(long, value_name = "S", allow_negative_numbers = true, value_parser = config::whole(config::RK_STAGES))]
     pub rk_stages: Option<usize>,
     /// Runge-Kutta steps per shooting interval.
-    #[arg(long)]
+    #[arg(long, value_name = "K", allow_negative_numbers = true, value_parser = config::whole(config::RK_STEPS))]
     pub rk_steps: Option<usize>,
     /// Warm start of each new step.
     #[arg(long, value_enum)]
@@ -146,16 +146,16 @@ pub struct SimArgs {
     #[arg(long, value_enum)]
     pub sens: Option<SensArg>,
     /// QP tolerance.
-    #[arg(long)]
+    #[arg(long, value_name = "TOL", allow_negative_numbers = true)]
     pub qp_tol: Option<f64>,
     /// QP iteration limit.
-    #[arg(long)]
+    #[arg(long, value_name = "K", allow_negative_numbers = true, value_parser = config::whole(config::QP_MAX_ITER))]
     pub qp_max_iter: Option<usize>,
     /// Length of the run in seconds (default: the scenario's).
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
     pub duration: Option<f64>,
     /// Plant integration steps per control period (ideal plant).
-    #[arg(long)]
+    #[arg(long, value_name = "K", allow_negative_numbers = true, value_parser = config::whole(config::SUBSTEPS))]
     pub substeps: Option<usize>,
     /// Plant: realistic (default; presets reference and paper: ideal) or ideal (the
     /// controller's own model). The controller, vehicle, horizon and solver flags apply to the

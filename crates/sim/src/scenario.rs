@@ -14,7 +14,7 @@ use crate::plant::State;
 use crate::world::World;
 use nanompc_quad::{Obstacle, Wall};
 use nanompc_traj::{
-    Circle, Figure8, FileError, Helix, Hover, Piece, PiecewisePoly, Sample, Steps,
+    Circle, Figure8, FileError, Helix, Hover, Limits, Piece, PiecewisePoly, Sample, Steps,
     TakeoffCruiseLand, TrajError, Trajectory,
 };
 use std::path::Path;
@@ -454,17 +454,26 @@ impl Scenario {
     }
 
     /// Flying a trajectory file (uav_trajectories or waypoint CSV, told by its header) until
-    /// [`FILE_HOLD_S`] after its end, starting at rest at its position at t = 0. The name is the
-    /// file's stem. A bad file is a [`FileError`] naming the file, line and column.
+    /// [`FILE_HOLD_S`] after its end (at most [`nanompc_traj::MAX_DURATION_S`] in all), starting
+    /// at rest at its position at t = 0. The name is the file's stem. A bad file, or one beyond
+    /// [`Limits::default`] (the longest run, what a quadrotor can fly), is a [`FileError`]
+    /// naming the file, line and column.
     pub fn from_file(path: impl AsRef<Path>) -> Result<Self, FileError> {
+        Self::from_file_with(path, &Limits::default())
+    }
+
+    /// [`Scenario::from_file`] checked against `limits` (e.g. with the floor the plant or the
+    /// controller has).
+    pub fn from_file_with(path: impl AsRef<Path>, limits: &Limits) -> Result<Self, FileError> {
         let path = path.as_ref();
-        let traj = nanompc_traj::file::load(path)?;
+        let traj = nanompc_traj::file::load_with(path, limits)?;
         let end = traj.duration_s().unwrap_or(0.0).max(0.0);
         let name = path
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_else(|| "file".into());
-        Ok(Self::new(name, Box::new(traj), end + FILE_HOLD_S))
+        let duration_s = (end + FILE_HOLD_S).min(nanompc_traj::MAX_DURATION_S);
+        Ok(Self::new(name, Box::new(traj), duration_s))
     }
 }
 

@@ -6,9 +6,10 @@ use crate::nmpc::NmpcConfig;
 use crate::runner::RunResult;
 use serde::Serialize;
 
-/// A length in m for text: 6 decimals, or 4 significant digits in e-notation below 0.1 mm.
+/// A length in m for text: 6 decimals, or 4 significant digits in e-notation below 0.1 mm and
+/// from 1000 km on.
 pub fn metres(x: f64) -> String {
-    if x != 0.0 && x.abs() < 1e-4 {
+    if x != 0.0 && !(1e-4..1e6).contains(&x.abs()) {
         format!("{x:.3e}")
     } else {
         format!("{x:.6}")

@@ -3,14 +3,15 @@
 use core::fmt;
 
 /// A number for a message: the shortest form that reads back exactly, in e-notation below 1e-4
-/// and from 1e6 on in magnitude (`3600`, `0.001`, `1e300`, `2.5e-9`: never a 40-digit number).
+/// and from 1e9 on in magnitude (`3600`, `0.001`, `100000000`, `1e300`, `2.5e-9`: never a
+/// 40-digit number).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Readable(pub f64);
 
 impl fmt::Display for Readable {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let x = self.0;
-        if x == 0.0 || !x.is_finite() || (1e-4..1e6).contains(&x.abs()) {
+        if x == 0.0 || !x.is_finite() || (1e-4..1e9).contains(&x.abs()) {
             write!(f, "{x}")
         } else {
             write!(f, "{x:e}")
@@ -32,7 +33,8 @@ mod tests {
         assert_eq!(r(0.0), "0");
         assert_eq!(r(1e300), "1e300");
         assert_eq!(r(7.06e39), "7.06e39");
-        assert_eq!(r(1e6), "1e6");
+        assert_eq!(r(1e8), "100000000");
+        assert_eq!(r(1e9), "1e9");
         assert_eq!(r(-2.5e-9), "-2.5e-9");
         assert_eq!(r(f64::INFINITY), "inf");
         assert_eq!(r(f64::NAN), "NaN");

@@ -403,7 +403,7 @@ fn limits_refuse_what_no_quadrotor_flies_at_the_cell_or_the_piece() {
     expect(&e, "t.csv", 3, 1, "t");
     assert!(
         e.to_string()
-            .contains("1e6 s is out of range: allowed [0, 3600] s"),
+            .contains("1000000 s is out of range: allowed [0, 3600] s"),
         "{e}"
     );
     let e = error_of("t,x,y,z\n0,0,0,1\n1,1e300,0,1\n2,0,0,1\n", "x.csv");
