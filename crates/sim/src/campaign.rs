@@ -179,7 +179,14 @@ pub fn ground_start(scenario: Scenario, takeoff_s: f64) -> Scenario {
 pub fn scenario(name: &str) -> Result<Scenario, CampaignError> {
     Scenario::by_name(name)
         .map(|s| ground_start(s, TAKEOFF_S))
-        .ok_or_else(|| CampaignError::Invalid(format!("unknown scenario '{name}'")))
+        .ok_or_else(|| {
+            CampaignError::Invalid(format!(
+                "unknown scenario `{name}`: allowed {}, {} (nanompc scenarios; a trajectory file \
+                 flies with nanompc sim)",
+                crate::scenario::NAMES.join(", "),
+                crate::scenario::OBSTACLE_NAMES.join(", ")
+            ))
+        })
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -1239,12 +1246,41 @@ impl Shard {
         Ok(sh)
     }
 
+    /// Checks that this shard holds at least one of `runs` draws (at least 1 of them).
+    pub fn check(&self, runs: usize) -> Result<(), CampaignError> {
+        if runs == 0 {
+            return Err(CampaignError::Invalid(
+                "a sweep of 0 runs: at least 1 is needed".into(),
+            ));
+        }
+        if self.count == 0 || self.index >= self.count {
+            return Err(CampaignError::Invalid(format!(
+                "shard {self}: the index must be below the count"
+            )));
+        }
+        if self.index >= runs {
+            return Err(CampaignError::Invalid(format!(
+                "shard {self} holds none of the {runs} draws (draws i with i mod {} = {}): \
+                 use at most {runs} shards",
+                self.count, self.index
+            )));
+        }
+        Ok(())
+    }
+
     /// The draw indices of this shard among `runs`.
     pub fn indices(&self, runs: usize) -> Vec<u64> {
         (0..runs)
             .filter(|i| i % self.count == self.index)
             .map(|i| i as u64)
             .collect()
+    }
+}
+
+impl core::fmt::Display for Shard {
+    /// `i/n`, as [`Shard::parse`] reads it.
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(f, "{}/{}", self.index, self.count)
     }
 }
 
@@ -1330,11 +1366,7 @@ pub fn sweep(
     cfg: &SweepConfig,
     progress: &(dyn Fn(SweepProgress) + Sync),
 ) -> Result<Vec<SweepRow>, CampaignError> {
-    if cfg.shard.count == 0 || cfg.shard.index >= cfg.shard.count {
-        return Err(CampaignError::Invalid(
-            "shard index must be below the count".into(),
-        ));
-    }
+    cfg.shard.check(cfg.runs)?;
     cfg.base.validate()?;
     // Fail early on a bad controller set.
     NmpcController::new(set.nmpc.clone()).map_err(CampaignError::Nmpc)?;
@@ -1418,21 +1450,45 @@ pub fn run_draw(
     Ok(rows)
 }
 
-/// The CSV header of [`write_csv`].
-pub const CSV_HEADER: &str = "index,controller,run_seed,crashed,crash_reason,crash_t_s,rmse_pos_m,\
-rmse_pos_settled_m,max_pos_err_m,failures,guarded_steps,mass_scale,inertia_scale_x,\
-inertia_scale_y,inertia_scale_z,thrust_scale,wind_x_m_s,wind_y_m_s,gust_std_m_s,latency_ms,\
-noise_scale";
+/// The rows of a sweep (or of one shard) with what identifies the sweep: what a CSV file holds
+/// and what a merge checks.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SweepRecord {
+    /// The scenario flown.
+    pub scenario: String,
+    /// The sweep's seed.
+    pub seed: u64,
+    /// The sweep's number of draws (all shards together).
+    pub runs: usize,
+    /// The share of the draws these rows are.
+    pub shard: Shard,
+    /// The rows, ordered by draw index, then controller.
+    pub rows: Vec<SweepRow>,
+}
 
-/// Writes `rows` as CSV, one row per run. Numbers are written in their shortest exact form, so
-/// [`read_csv`] gives back the same rows bit for bit.
-pub fn write_csv(rows: &[SweepRow], mut w: impl Write) -> io::Result<()> {
+/// The CSV header of [`write_csv`]: the sweep (scenario, seed, runs, shard `i/n`), then the run.
+pub const CSV_HEADER: &str = "scenario,seed,runs,shard,index,controller,run_seed,crashed,\
+crash_reason,crash_t_s,rmse_pos_m,rmse_pos_settled_m,max_pos_err_m,failures,guarded_steps,\
+mass_scale,inertia_scale_x,inertia_scale_y,inertia_scale_z,thrust_scale,wind_x_m_s,wind_y_m_s,\
+gust_std_m_s,latency_ms,noise_scale";
+
+/// Cells of a CSV row.
+const CSV_FIELDS: usize = 25;
+
+/// Writes `rec` as CSV, one row per run, each with the sweep's scenario, seed, runs and shard.
+/// Numbers are written in their shortest exact form, so [`read_csv`] gives back the same rows
+/// bit for bit.
+pub fn write_csv(rec: &SweepRecord, mut w: impl Write) -> io::Result<()> {
     writeln!(w, "{CSV_HEADER}")?;
-    for r in rows {
+    for r in &rec.rows {
         let d = &r.draw;
         writeln!(
             w,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            rec.scenario,
+            rec.seed,
+            rec.runs,
+            rec.shard,
             d.index,
             r.controller.name(),
             d.run_seed,
@@ -1459,19 +1515,22 @@ pub fn write_csv(rows: &[SweepRow], mut w: impl Write) -> io::Result<()> {
     w.flush()
 }
 
-/// Reads rows written by [`write_csv`].
-pub fn read_csv(r: impl BufRead) -> Result<Vec<SweepRow>, CampaignError> {
-    let mut out = Vec::new();
+/// Reads rows written by [`write_csv`]; every row must name the same sweep and shard.
+pub fn read_csv(r: impl BufRead) -> Result<SweepRecord, CampaignError> {
     let mut lines = r.lines();
     match lines.next() {
         Some(h) => {
             let h = h?;
             if h.trim() != CSV_HEADER {
-                return Err(CampaignError::Csv(1, "unexpected header".into()));
+                return Err(CampaignError::Csv(
+                    1,
+                    format!("unexpected header: expected `{CSV_HEADER}`"),
+                ));
             }
         }
         None => return Err(CampaignError::Csv(1, "empty file".into())),
     }
+    let mut rec: Option<SweepRecord> = None;
     for (k, line) in lines.enumerate() {
         let ln = k + 2;
         let line = line?;
@@ -1479,86 +1538,170 @@ pub fn read_csv(r: impl BufRead) -> Result<Vec<SweepRow>, CampaignError> {
             continue;
         }
         let f: Vec<&str> = line.trim().split(',').collect();
-        if f.len() != 21 {
+        if f.len() != CSV_FIELDS {
             return Err(CampaignError::Csv(
                 ln,
-                format!("{} fields, expected 21", f.len()),
+                format!("{} fields, expected {CSV_FIELDS}", f.len()),
             ));
         }
-        let num = |i: usize| -> Result<f64, CampaignError> {
-            f[i].parse::<f64>()
-                .map_err(|_| CampaignError::Csv(ln, format!("field {}: '{}'", i + 1, f[i])))
-        };
-        let int = |i: usize| -> Result<u64, CampaignError> {
-            f[i].parse::<u64>()
-                .map_err(|_| CampaignError::Csv(ln, format!("field {}: '{}'", i + 1, f[i])))
-        };
-        let controller = ControllerKind::parse(f[1])
-            .ok_or_else(|| CampaignError::Csv(ln, format!("controller '{}'", f[1])))?;
-        let crashed = match f[3] {
+        let field = |i: usize| CampaignError::Csv(ln, format!("field {}: '{}'", i + 1, f[i]));
+        let num = |i: usize| f[i].parse::<f64>().map_err(|_| field(i));
+        let int = |i: usize| f[i].parse::<u64>().map_err(|_| field(i));
+        let shard = Shard::parse(f[3]).map_err(|_| field(3))?;
+        let (scenario, seed, runs) = (f[0].to_string(), int(1)?, int(2)? as usize);
+        match &rec {
+            None => {
+                rec = Some(SweepRecord {
+                    scenario,
+                    seed,
+                    runs,
+                    shard,
+                    rows: Vec::new(),
+                })
+            }
+            Some(r) if (&r.scenario, r.seed, r.runs, r.shard) != (&scenario, seed, runs, shard) => {
+                return Err(CampaignError::Csv(
+                    ln,
+                    format!(
+                        "sweep {scenario} seed {seed} runs {runs} shard {shard}, but the rows \
+                         before are of {} seed {} runs {} shard {}",
+                        r.scenario, r.seed, r.runs, r.shard
+                    ),
+                ));
+            }
+            Some(_) => {}
+        }
+        let controller = ControllerKind::parse(f[5])
+            .ok_or_else(|| CampaignError::Csv(ln, format!("controller '{}'", f[5])))?;
+        let crashed = match f[7] {
             "true" => true,
             "false" => false,
             x => return Err(CampaignError::Csv(ln, format!("crashed '{x}'"))),
         };
-        let crash_reason = if f[4].is_empty() {
+        let crash_reason = if f[8].is_empty() {
             None
         } else {
             Some(
-                CrashReason::parse(f[4])
-                    .ok_or_else(|| CampaignError::Csv(ln, format!("crash reason '{}'", f[4])))?,
+                CrashReason::parse(f[8])
+                    .ok_or_else(|| CampaignError::Csv(ln, format!("crash reason '{}'", f[8])))?,
             )
         };
-        let crash_t_s = if f[5].is_empty() { None } else { Some(num(5)?) };
-        out.push(SweepRow {
+        let crash_t_s = if f[9].is_empty() { None } else { Some(num(9)?) };
+        let row = SweepRow {
             draw: Draw {
-                index: int(0)?,
-                run_seed: int(2)?,
-                mass_scale: num(11)?,
-                inertia_scale: [num(12)?, num(13)?, num(14)?],
-                thrust_scale: num(15)?,
-                wind_m_s: [num(16)?, num(17)?],
-                gust_std_m_s: num(18)?,
-                latency_ms: num(19)?,
-                noise_scale: num(20)?,
+                index: int(4)?,
+                run_seed: int(6)?,
+                mass_scale: num(15)?,
+                inertia_scale: [num(16)?, num(17)?, num(18)?],
+                thrust_scale: num(19)?,
+                wind_m_s: [num(20)?, num(21)?],
+                gust_std_m_s: num(22)?,
+                latency_ms: num(23)?,
+                noise_scale: num(24)?,
             },
             controller,
             crashed,
             crash_reason,
             crash_t_s,
-            rmse_pos_m: num(6)?,
-            rmse_pos_settled_m: num(7)?,
-            max_pos_err_m: num(8)?,
-            failures: int(9)? as usize,
-            guarded_steps: int(10)? as usize,
-        });
+            rmse_pos_m: num(10)?,
+            rmse_pos_settled_m: num(11)?,
+            max_pos_err_m: num(12)?,
+            failures: int(13)? as usize,
+            guarded_steps: int(14)? as usize,
+        };
+        if let Some(r) = rec.as_mut() {
+            r.rows.push(row);
+        }
     }
-    Ok(out)
+    rec.ok_or_else(|| CampaignError::Csv(2, "no rows".into()))
 }
 
-/// Combines the rows of shards into those of one sweep: ordered by draw index, then
-/// controller. A run (draw, controller) present twice with different results is an error
-/// (shards of different sweeps); present twice identically, it is kept once.
-pub fn merge(shards: &[Vec<SweepRow>]) -> Result<Vec<SweepRow>, CampaignError> {
-    let mut all: Vec<SweepRow> = shards.iter().flatten().cloned().collect();
-    all.sort_by_key(|r| (r.draw.index, r.controller));
-    let mut out: Vec<SweepRow> = Vec::with_capacity(all.len());
-    for r in all {
-        if let Some(last) = out.last()
-            && last.draw.index == r.draw.index
-            && last.controller == r.controller
-        {
-            if *last != r {
-                return Err(CampaignError::Merge(format!(
-                    "draw {} / {} appears twice with different results",
-                    r.draw.index,
-                    r.controller.name()
-                )));
-            }
-            continue;
+/// Combines the shards of one sweep, each named (a file name) for the messages, into the record
+/// of the unsharded sweep: rows ordered by draw index, then controller, shard `0/1`.
+///
+/// Refused, naming the shard and the mismatch: shards of different scenarios, seeds, run counts
+/// or shard counts; the same shard twice (the same file given twice); a missing shard; a shard
+/// without all of its draws (for every controller of the first draw) or with a draw of another.
+pub fn merge(shards: &[(&str, &SweepRecord)]) -> Result<SweepRecord, CampaignError> {
+    let bad = |name: &str, m: String| Err(CampaignError::Merge(format!("{name}: {m}")));
+    let Some(&(first_name, first)) = shards.first() else {
+        return Err(CampaignError::Merge("no shards to merge".into()));
+    };
+    let controllers: Vec<ControllerKind> = first
+        .rows
+        .iter()
+        .take_while(|r| r.draw.index == first.rows[0].draw.index)
+        .map(|r| r.controller)
+        .collect();
+    let mut seen: Vec<Option<&str>> = vec![None; first.shard.count];
+    for &(name, s) in shards {
+        let theirs = format!("but {first_name} has");
+        if s.scenario != first.scenario {
+            let m = format!("scenario {}, {theirs} {}", s.scenario, first.scenario);
+            return bad(name, m);
         }
-        out.push(r);
+        if s.seed != first.seed {
+            return bad(name, format!("seed {}, {theirs} {}", s.seed, first.seed));
+        }
+        if s.runs != first.runs {
+            return bad(name, format!("{} runs, {theirs} {}", s.runs, first.runs));
+        }
+        if s.shard.count != first.shard.count {
+            let m = format!("shard {}, {theirs} {}", s.shard, first.shard);
+            return bad(name, m);
+        }
+        let slot = &mut seen[s.shard.index];
+        if let Some(other) = slot {
+            return bad(name, format!("shard {} again (also {other})", s.shard));
+        }
+        *slot = Some(name);
+        let mut want = s
+            .shard
+            .indices(s.runs)
+            .into_iter()
+            .flat_map(|i| controllers.iter().map(move |c| (i, *c)));
+        let mut got = s.rows.iter().map(|r| (r.draw.index, r.controller));
+        loop {
+            match (want.next(), got.next()) {
+                (None, None) => break,
+                (Some(w), g) if g != Some(w) => {
+                    let m = format!(
+                        "shard {} lacks draw {} ({}) of {} runs",
+                        s.shard,
+                        w.0,
+                        w.1.name(),
+                        s.runs
+                    );
+                    return bad(name, m);
+                }
+                (None, Some(g)) => {
+                    let m = format!("draw {} ({}) is not of shard {}", g.0, g.1.name(), s.shard);
+                    return bad(name, m);
+                }
+                _ => {}
+            }
+        }
     }
-    Ok(out)
+    let missing: Vec<String> = (0..first.shard.count)
+        .filter(|i| seen[*i].is_none())
+        .map(|i| format!("{i}/{}", first.shard.count))
+        .collect();
+    if !missing.is_empty() {
+        return Err(CampaignError::Merge(format!(
+            "shard {} missing ({} given)",
+            missing.join(", "),
+            shards.len()
+        )));
+    }
+    let mut rows: Vec<SweepRow> = shards.iter().flat_map(|(_, s)| s.rows.clone()).collect();
+    rows.sort_by_key(|r| (r.draw.index, r.controller));
+    Ok(SweepRecord {
+        scenario: first.scenario.clone(),
+        seed: first.seed,
+        runs: first.runs,
+        shard: Shard::ALL,
+        rows,
+    })
 }
 
 /// Order statistics of the RMSE.

@@ -3,8 +3,9 @@
 
 use nanompc_quad::Vehicle;
 use nanompc_sim::campaign::{
-    CSV_HEADER, ControllerKind, ControllerSet, GuardConfig, Guarded, Shard, SweepConfig, compare,
-    merge, read_csv, run_one, run_one_with, scenario, summarize, sweep, write_csv,
+    CSV_HEADER, ControllerKind, ControllerSet, GuardConfig, Guarded, Shard, SweepConfig,
+    SweepRecord, SweepRow, compare, merge, read_csv, run_one, run_one_with, scenario, summarize,
+    sweep, write_csv,
 };
 use nanompc_sim::nmpc::NmpcController;
 use nanompc_sim::plant13::PlantConfig;
@@ -99,6 +100,13 @@ fn sweep_shards_merge_to_the_single_machine_result() {
         assert_eq!(r.controller, ControllerKind::ALL[k % 3]);
     }
     // Two shards on "two machines" (one thread each), through their CSV files.
+    let record = |shard: Shard, rows: Vec<SweepRow>| SweepRecord {
+        scenario: "short".into(),
+        seed: 42,
+        runs: 5,
+        shard,
+        rows,
+    };
     let mut files = Vec::new();
     for i in 0..2 {
         let mut c = cfg.clone();
@@ -106,7 +114,7 @@ fn sweep_shards_merge_to_the_single_machine_result() {
         c.threads = Some(1);
         let rows = sweep(&sc, &set, &c, &|_| {}).unwrap();
         let mut buf = Vec::new();
-        write_csv(&rows, &mut buf).unwrap();
+        write_csv(&record(c.shard, rows), &mut buf).unwrap();
         files.push(buf);
     }
     let shards: Vec<_> = files
@@ -114,19 +122,39 @@ fn sweep_shards_merge_to_the_single_machine_result() {
         .rev()
         .map(|f| read_csv(&f[..]).unwrap())
         .collect();
-    let merged = merge(&shards).unwrap();
-    assert_eq!(merged, whole, "bit-identical rows");
+    let named: Vec<(&str, &SweepRecord)> = vec![("b.csv", &shards[0]), ("a.csv", &shards[1])];
+    let merged = merge(&named).unwrap();
+    let whole_rec = record(Shard::ALL, whole.clone());
+    assert_eq!(merged, whole_rec, "bit-identical rows");
     let (mut a, mut b) = (Vec::new(), Vec::new());
     write_csv(&merged, &mut a).unwrap();
-    write_csv(&whole, &mut b).unwrap();
+    write_csv(&whole_rec, &mut b).unwrap();
     assert_eq!(a, b, "identical CSV text");
     assert!(String::from_utf8(a).unwrap().starts_with(CSV_HEADER));
-    // The same shard twice merges; a conflicting duplicate does not.
-    let twice = merge(&[shards[0].clone(), shards[0].clone()]).unwrap();
-    assert_eq!(twice, shards[0]);
+    // The same shard twice, a missing shard, shards of another sweep: refused, naming the file.
+    let e = merge(&[("a.csv", &shards[1]), ("a2.csv", &shards[1])]).unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("a2.csv: shard 0/2 again (also a.csv)"),
+        "{e}"
+    );
+    let e = merge(&[("a.csv", &shards[1])]).unwrap_err();
+    assert!(e.to_string().contains("shard 1/2 missing"), "{e}");
     let mut other = shards[0].clone();
-    other[0].rmse_pos_m += 1.0;
-    assert!(merge(&[shards[0].clone(), other]).is_err());
+    other.seed = 43;
+    let e = merge(&[("a.csv", &shards[1]), ("b.csv", &other)]).unwrap_err();
+    assert!(
+        e.to_string().contains("b.csv: seed 43, but a.csv has 42"),
+        "{e}"
+    );
+    let mut short_shard = shards[0].clone();
+    short_shard.rows.pop();
+    let e = merge(&[("a.csv", &shards[1]), ("b.csv", &short_shard)]).unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("b.csv: shard 1/2 lacks draw 3 (geometric)"),
+        "{e}"
+    );
     let s = summarize(&whole);
     assert_eq!(s["nmpc"].runs, 5);
     assert!(
