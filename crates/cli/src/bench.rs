@@ -192,6 +192,9 @@ fn cmd_bench_obstacles(a: &BenchArgs, ctx: &mut Ctx<'_>) -> Result<(), CliError>
 
 /// Runs `nanompc bench`.
 pub fn cmd_bench(a: &BenchArgs, ctx: &mut Ctx<'_>) -> Result<(), CliError> {
+    if let Some(dir) = &a.out {
+        crate::outputs::check_out_dir(dir)?;
+    }
     if a.obstacles {
         return cmd_bench_obstacles(a, ctx);
     }

@@ -3,14 +3,14 @@
 //! docs/realism.md).
 
 use crate::error::{CliError, io_err};
-use crate::outputs::DEFAULT_SEED;
+use crate::outputs::{DEFAULT_SEED, check_out_dir, check_out_file};
 use crate::progress::Progress;
-use crate::{Ctx, w};
+use crate::{Ctx, Status, w};
 use clap::Args;
 use nanompc_plot::{Figure, LogData, PlotOptions};
 use nanompc_sim::campaign::{
-    self, CampaignError, Comparison, ControllerSet, Shard, SweepConfig, SweepProgress, SweepRow,
-    SweepSummary,
+    self, CampaignError, Comparison, ControllerSet, Shard, SweepConfig, SweepProgress, SweepRecord,
+    SweepRow, SweepSummary,
 };
 use nanompc_sim::plant13::PlantConfig;
 use std::collections::BTreeMap;
@@ -41,8 +41,9 @@ pub struct CompareArgs {
 pub struct SweepArgs {
     /// Scenario name (see `nanompc scenarios`), flown from the ground.
     pub scenario: String,
-    /// Number of randomised draws K (each flown by all three controllers).
-    #[arg(long, value_name = "K")]
+    /// Number of randomised draws K (each flown by all three controllers), 1..=1000000.
+    #[arg(long, value_name = "K", allow_negative_numbers = true,
+          value_parser = crate::config::whole_in(SWEEP_RUNS))]
     pub runs: usize,
     /// Seed S: the same seed gives the same draws and results on every machine.
     #[arg(long, value_name = "S", default_value_t = DEFAULT_SEED)]
@@ -57,6 +58,9 @@ pub struct SweepArgs {
     #[arg(long, value_name = "FILE.csv")]
     pub out: Option<PathBuf>,
 }
+
+/// Draws a sweep may have (`--runs`).
+pub const SWEEP_RUNS: std::ops::RangeInclusive<usize> = 1..=1_000_000;
 
 /// `nanompc sweep-merge`.
 #[derive(Args, Debug, Clone)]
@@ -83,8 +87,11 @@ fn json_text<T: serde::Serialize>(v: &T) -> Result<String, CliError> {
 }
 
 /// `nanompc compare SCENARIO`.
-pub fn cmd_compare(a: &CompareArgs, ctx: &mut Ctx<'_>) -> Result<(), CliError> {
+pub fn cmd_compare(a: &CompareArgs, ctx: &mut Ctx<'_>) -> Result<Status, CliError> {
     let sc = campaign::scenario(&a.scenario).map_err(cerr)?;
+    if let Some(dir) = &a.out {
+        check_out_dir(dir)?;
+    }
     let pc = PlantConfig::default();
     let mut progress = Progress::new(ctx.interactive && !a.json);
     let label = format!("{}: comparing", a.scenario);
@@ -96,8 +103,10 @@ pub fn cmd_compare(a: &CompareArgs, ctx: &mut Ctx<'_>) -> Result<(), CliError> {
         Some(dir) => write_comparison(dir, &a.scenario, &c)?,
         None => Vec::new(),
     };
+    let status = Status::crashed_if(c.runs().iter().any(|r| r.crash.is_some()));
     if a.json {
-        return w(ctx.out, &json_text(&c.summaries())?);
+        w(ctx.out, &json_text(&c.summaries())?)?;
+        return Ok(status);
     }
     let mut text = format!(
         "{}: nmpc, pid and geometric on the realistic plant (no wind), from the ground, seed {}\n",
@@ -107,7 +116,8 @@ pub fn cmd_compare(a: &CompareArgs, ctx: &mut Ctx<'_>) -> Result<(), CliError> {
     if let Some(dir) = &a.out {
         let _ = writeln!(text, "wrote {} files to {}/", files.len(), dir.display());
     }
-    w(ctx.out, &text)
+    w(ctx.out, &text)?;
+    Ok(status)
 }
 
 /// Writes `DIR/compare.json`, `DIR/<controller>/log.csv` and the overlaid trajectory and
@@ -149,6 +159,10 @@ pub fn cmd_sweep(a: &SweepArgs, ctx: &mut Ctx<'_>) -> Result<(), CliError> {
     if let Some(s) = &a.shard {
         cfg.shard = Shard::parse(s).map_err(cerr)?;
     }
+    cfg.shard.check(a.runs).map_err(cerr)?;
+    if let Some(f) = &a.out {
+        check_out_file(f)?;
+    }
     let vehicle = cfg
         .base
         .nominal_vehicle()
@@ -168,9 +182,15 @@ pub fn cmd_sweep(a: &SweepArgs, ctx: &mut Ctx<'_>) -> Result<(), CliError> {
     if let Ok(mut bar) = progress.lock() {
         bar.finish();
     }
-    let rows = rows.map_err(cerr)?;
+    let rec = SweepRecord {
+        scenario: a.scenario.clone(),
+        seed: a.seed,
+        runs: a.runs,
+        shard: cfg.shard,
+        rows: rows.map_err(cerr)?,
+    };
     if let Some(f) = &a.out {
-        write_rows(f, &rows)?;
+        write_rows(f, &rec)?;
     }
     let head = format!(
         "{}: {} draws{} of the default envelope, seed {}, realistic plant from the ground\n",
@@ -182,32 +202,44 @@ pub fn cmd_sweep(a: &SweepArgs, ctx: &mut Ctx<'_>) -> Result<(), CliError> {
         },
         a.seed
     );
-    report_rows(ctx, &rows, a.json, &head, a.out.as_deref())
+    report_rows(ctx, &rec.rows, a.json, &head, a.out.as_deref())
 }
 
 /// `nanompc sweep-merge FILE.csv...`.
 pub fn cmd_sweep_merge(a: &SweepMergeArgs, ctx: &mut Ctx<'_>) -> Result<(), CliError> {
+    if let Some(f) = &a.out {
+        check_out_file(f)?;
+    }
     let mut shards = Vec::with_capacity(a.files.len());
     for f in &a.files {
         let file = std::fs::File::open(f).map_err(|e| io_err(f, e))?;
-        let rows = campaign::read_csv(BufReader::new(file))
-            .map_err(|e| CliError::msg(format!("{}: {e}", f.display())))?;
-        shards.push(rows);
+        let rec = campaign::read_csv(BufReader::new(file)).map_err(|e| match e {
+            CampaignError::Csv(line, m) => CliError::msg(format!("{}:{line}: {m}", f.display())),
+            e => CliError::msg(format!("{}: {e}", f.display())),
+        })?;
+        shards.push((f.display().to_string(), rec));
     }
-    let rows = campaign::merge(&shards).map_err(cerr)?;
+    let named: Vec<(&str, &SweepRecord)> = shards.iter().map(|(n, r)| (n.as_str(), r)).collect();
+    let rec = campaign::merge(&named).map_err(cerr)?;
     if let Some(f) = &a.out {
-        write_rows(f, &rows)?;
+        write_rows(f, &rec)?;
     }
-    let head = format!("merged {} files\n", a.files.len());
-    report_rows(ctx, &rows, a.json, &head, a.out.as_deref())
+    let head = format!(
+        "merged {} files: {} draws of {}, seed {}\n",
+        a.files.len(),
+        rec.runs,
+        rec.scenario,
+        rec.seed
+    );
+    report_rows(ctx, &rec.rows, a.json, &head, a.out.as_deref())
 }
 
-fn write_rows(f: &Path, rows: &[SweepRow]) -> Result<(), CliError> {
+fn write_rows(f: &Path, rec: &SweepRecord) -> Result<(), CliError> {
     if let Some(parent) = f.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(parent).map_err(|e| io_err(parent, e))?;
     }
     let mut buf = Vec::new();
-    campaign::write_csv(rows, &mut buf).map_err(|e| io_err(f, e))?;
+    campaign::write_csv(rec, &mut buf).map_err(|e| io_err(f, e))?;
     std::fs::write(f, buf).map_err(|e| io_err(f, e))
 }
 

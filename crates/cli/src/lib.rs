@@ -3,7 +3,7 @@
 //! `sim`, `scenarios`, `config`, `plot`, `paper`, `bench`, `compare`, `sweep` and `sweep-merge`
 //! (README "Command line"). The logic
 //! lives here so tests call [`execute`] directly; `main.rs` only parses the arguments and maps
-//! errors to the exit code.
+//! the result to the exit status ([`exit`]).
 //!
 //! - [`config`]: the TOML run configuration, presets, validation, the commented writer.
 //! - [`outputs`]: flying a resolved run; log, summary, configuration, figures, report.
@@ -30,12 +30,57 @@ use progress::Progress;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+/// The exit status of a command (README "Command line", `nanompc --help`).
+pub mod exit {
+    /// Success.
+    pub const OK: u8 = 0;
+    /// An error: bad input (refused before any work) or a failure on the way (a file that
+    /// cannot be written, a controller that cannot be built); the message on stderr says which.
+    pub const ERROR: u8 = 1;
+    /// The command line could not be parsed (an unknown flag, a value of the wrong type).
+    pub const USAGE: u8 = 2;
+    /// The run finished and its outputs were written, but a vehicle crashed (`sim`; `compare`:
+    /// any of the three). Sweeps count crashes in their summary and exit 0.
+    pub const CRASHED: u8 = 3;
+}
+
+/// `--help`'s list of exit statuses ([`exit`]).
+const EXIT_HELP: &str = "Exit status: 0 success; 1 error (bad input, refused before any work, or \
+a failure on the way: the message says which); 2 the command line could not be parsed; 3 the run \
+finished and its outputs were written, but a vehicle crashed (sim, compare).";
+
+/// How a command that ran to its end came out.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum Status {
+    /// Nothing to report.
+    Ok,
+    /// A vehicle crashed ([`exit::CRASHED`]).
+    Crashed,
+}
+
+impl Status {
+    /// The process exit status.
+    pub fn exit_code(self) -> u8 {
+        match self {
+            Status::Ok => exit::OK,
+            Status::Crashed => exit::CRASHED,
+        }
+    }
+
+    /// [`Status::Crashed`] if `crashed`.
+    pub fn crashed_if(crashed: bool) -> Self {
+        if crashed { Status::Crashed } else { Status::Ok }
+    }
+}
+
 /// The command line.
 #[derive(Parser, Debug)]
 #[command(
     name = "nanompc",
     version,
-    about = "Embedded nonlinear MPC for nano quadrotors: simulate, plot, reproduce the paper, benchmark"
+    about = "Embedded nonlinear MPC for nano quadrotors: simulate, plot, reproduce the paper, benchmark",
+    after_help = EXIT_HELP
 )]
 pub struct Cli {
     /// The subcommand.
@@ -46,7 +91,8 @@ pub struct Cli {
 /// The subcommands.
 #[derive(Subcommand, Debug)]
 pub enum Cmd {
-    /// Fly a scenario or a trajectory file in closed loop and print a summary.
+    /// Fly a scenario or a trajectory file in closed loop and print a summary (exit status 3
+    /// when the vehicle crashed).
     Sim(Box<SimArgs>),
     /// List the scenarios with one-line descriptions.
     Scenarios,
@@ -59,7 +105,7 @@ pub enum Cmd {
     /// Run the reference problem of BENCHMARK.md (the acados comparison) and report solver times.
     Bench(bench::BenchArgs),
     /// Fly the NMPC, the Crazyflie's cascaded PID and a geometric controller on the realistic
-    /// plant (same noise draw) and print one table.
+    /// plant (same noise draw) and print one table (exit status 3 when any of them crashed).
     Compare(campaign::CompareArgs),
     /// A randomised robustness campaign on the realistic plant (mass, inertia, thrust, wind,
     /// noise, latency): success rate and error distribution per controller; shardable.
@@ -248,22 +294,23 @@ pub(crate) fn w(out: &mut dyn Write, text: &str) -> Result<(), CliError> {
 }
 
 /// Runs one command.
-pub fn execute(cli: &Cli, ctx: &mut Ctx<'_>) -> Result<(), CliError> {
+pub fn execute(cli: &Cli, ctx: &mut Ctx<'_>) -> Result<Status, CliError> {
+    let done = |r: Result<(), CliError>| r.map(|()| Status::Ok);
     match &cli.command {
         Cmd::Sim(a) => cmd_sim(a, ctx),
-        Cmd::Scenarios => w(ctx.out, &scenario_list()),
-        Cmd::Config(a) => cmd_config(a, ctx),
-        Cmd::Plot(a) => cmd_plot(a, ctx),
-        Cmd::Paper(a) => cmd_paper(a, ctx),
-        Cmd::Bench(a) => bench::cmd_bench(a, ctx),
+        Cmd::Scenarios => done(w(ctx.out, &scenario_list())),
+        Cmd::Config(a) => done(cmd_config(a, ctx)),
+        Cmd::Plot(a) => done(cmd_plot(a, ctx)),
+        Cmd::Paper(a) => done(cmd_paper(a, ctx)),
+        Cmd::Bench(a) => done(bench::cmd_bench(a, ctx)),
         Cmd::Compare(a) => campaign::cmd_compare(a, ctx),
-        Cmd::Sweep(a) => campaign::cmd_sweep(a, ctx),
-        Cmd::SweepMerge(a) => campaign::cmd_sweep_merge(a, ctx),
+        Cmd::Sweep(a) => done(campaign::cmd_sweep(a, ctx)),
+        Cmd::SweepMerge(a) => done(campaign::cmd_sweep_merge(a, ctx)),
     }
 }
 
 /// Parses `args` (the first is the program name) and runs the command.
-pub fn run_args<I, S>(args: I, ctx: &mut Ctx<'_>) -> Result<(), CliError>
+pub fn run_args<I, S>(args: I, ctx: &mut Ctx<'_>) -> Result<Status, CliError>
 where
     I: IntoIterator<Item = S>,
     S: Into<std::ffi::OsString> + Clone,
@@ -380,9 +427,10 @@ impl SimArgs {
     }
 }
 
-fn cmd_sim(a: &SimArgs, ctx: &mut Ctx<'_>) -> Result<(), CliError> {
+fn cmd_sim(a: &SimArgs, ctx: &mut Ctx<'_>) -> Result<Status, CliError> {
     if a.list {
-        return w(ctx.out, &scenario_list());
+        w(ctx.out, &scenario_list())?;
+        return Ok(Status::Ok);
     }
     let spec = a.spec()?;
     if spec.plant.kind == PlantKind::Realistic {
@@ -395,6 +443,9 @@ fn cmd_sim(a: &SimArgs, ctx: &mut Ctx<'_>) -> Result<(), CliError> {
             )));
         }
     }
+    if let Some(dir) = &a.output.out {
+        outputs::check_out_dir(dir)?;
+    }
     let json = a.output.json;
     let mut progress = Progress::new(ctx.interactive && !json);
     let label = format!("{}: simulating", spec.scenario.name);
@@ -404,21 +455,39 @@ fn cmd_sim(a: &SimArgs, ctx: &mut Ctx<'_>) -> Result<(), CliError> {
         None => Vec::new(),
     };
     progress.finish();
+    let status = Status::crashed_if(o.summary.crashed);
     if json {
         let text = serde_json::to_string(&o.summary).map_err(|e| CliError::msg(e.to_string()))?;
-        return w(ctx.out, &(text + "\n"));
+        w(ctx.out, &(text + "\n"))?;
+        return Ok(status);
     }
     let mut text = o.summary.to_text();
     text.push('\n');
     if let Some(dir) = &a.output.out {
         text.push_str(&format!(
-            "  wrote                  {} files to {}/ (report: {}/report.md)\n",
-            files.len(),
-            dir.display(),
-            dir.display()
+            "  wrote                  {}\n",
+            wrote(dir, &files)
         ));
     }
-    w(ctx.out, &text)
+    w(ctx.out, &text)?;
+    Ok(status)
+}
+
+/// `N files to DIR/ (report: DIR/report.md)`, naming the report only when it was written, and
+/// the files themselves when they are few.
+fn wrote(dir: &Path, files: &[PathBuf]) -> String {
+    let mut t = format!("{} files to {}/", files.len(), dir.display());
+    let report = dir.join(outputs::REPORT);
+    if files.contains(&report) {
+        t.push_str(&format!(" (report: {})", report.display()));
+    } else {
+        let names: Vec<String> = files
+            .iter()
+            .filter_map(|f| f.file_name().map(|n| n.to_string_lossy().into_owned()))
+            .collect();
+        t.push_str(&format!(": {}", names.join(", ")));
+    }
+    t
 }
 
 fn cmd_config(a: &ConfigArgs, ctx: &mut Ctx<'_>) -> Result<(), CliError> {
@@ -474,18 +543,13 @@ fn cmd_plot(a: &PlotArgs, ctx: &mut Ctx<'_>) -> Result<(), CliError> {
     let mut progress = Progress::new(ctx.interactive);
     let files = outputs::plot_dir(dir, spec.as_ref(), summary.as_ref(), &mut progress)?;
     progress.finish();
-    w(
-        ctx.out,
-        &format!(
-            "wrote {} files to {}/ (report: {}/report.md)\n",
-            files.len(),
-            dir.display(),
-            dir.display()
-        ),
-    )
+    w(ctx.out, &format!("wrote {}\n", wrote(dir, &files)))
 }
 
 fn cmd_paper(a: &PaperArgs, ctx: &mut Ctx<'_>) -> Result<(), CliError> {
+    if let Some(dir) = &a.out {
+        outputs::check_out_dir(dir)?;
+    }
     let mut progress = Progress::new(ctx.interactive && !a.json);
     let mut rows = Vec::new();
     for name in scenario::PAPER {

@@ -2,11 +2,12 @@
 //! quadrotors. The logic is in the library (`nanompc::execute`).
 
 use clap::Parser;
-use nanompc::{Cli, Ctx, execute};
+use nanompc::{Cli, Ctx, Status, execute, exit};
 use std::io::IsTerminal;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
+    // A command line that cannot be parsed exits with clap's status 2 (`exit::USAGE`).
     let cli = Cli::parse();
     // A progress bar only where a person watches: stdout and stderr both terminals.
     let interactive = std::io::stdout().is_terminal() && std::io::stderr().is_terminal();
@@ -17,10 +18,14 @@ fn main() -> ExitCode {
         interactive,
     };
     match execute(&cli, &mut ctx) {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(Status::Crashed) => {
+            eprintln!("nanompc: a vehicle crashed (exit status {})", exit::CRASHED);
+            ExitCode::from(Status::Crashed.exit_code())
+        }
+        Ok(status) => ExitCode::from(status.exit_code()),
         Err(e) => {
             eprintln!("nanompc: error: {e}");
-            ExitCode::FAILURE
+            ExitCode::from(exit::ERROR)
         }
     }
 }

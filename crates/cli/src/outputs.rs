@@ -115,8 +115,66 @@ fn write(path: &Path, bytes: &[u8]) -> Result<(), CliError> {
     std::fs::write(path, bytes).map_err(|e| io_err(path, e))
 }
 
+/// Checks, before any work, that files can be written into `dir`: creates it (with its
+/// parents) and writes and removes a probe file.
+pub fn check_out_dir(dir: &Path) -> Result<(), CliError> {
+    std::fs::create_dir_all(dir)
+        .map_err(|e| CliError::msg(format!("{}: cannot create directory: {e}", dir.display())))?;
+    let probe = dir.join(".nanompc-write-check");
+    std::fs::write(&probe, b"")
+        .and_then(|()| std::fs::remove_file(&probe))
+        .map_err(|e| CliError::msg(format!("{}: cannot write here: {e}", dir.display())))
+}
+
+/// Checks, before any work, that `file` can be written: creates its folder and opens the file
+/// for writing (an existing file is left as it is; one created by the check is removed).
+pub fn check_out_file(file: &Path) -> Result<(), CliError> {
+    if let Some(parent) = file.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).map_err(|e| io_err(parent, e))?;
+    }
+    let existed = file.exists();
+    std::fs::OpenOptions::new()
+        .append(true)
+        .create(true)
+        .open(file)
+        .map_err(|e| io_err(file, e))?;
+    if !existed {
+        std::fs::remove_file(file).map_err(|e| io_err(file, e))?;
+    }
+    Ok(())
+}
+
+/// Every file name an output folder of `sim --out` can hold (the data, the world, the figures in
+/// SVG and PNG, the animation and the report).
+pub fn output_names() -> Vec<String> {
+    let mut names: Vec<String> = [LOG, SUMMARY, CONFIG, REPORT, nanompc_plot::WORLD_FILE]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    for f in Figure::ALL {
+        for ext in ["svg", "png"] {
+            names.push(format!("{}.{ext}", f.file_stem()));
+        }
+    }
+    names.push(format!("{}.gif", nanompc_plot::ANIMATION_STEM));
+    names
+}
+
+/// Removes the outputs of an earlier run from `dir` (only the names of [`output_names`]), so
+/// that a folder holds one run's files only.
+fn remove_stale(dir: &Path) -> Result<(), CliError> {
+    for name in output_names() {
+        let f = dir.join(name);
+        if f.is_file() {
+            std::fs::remove_file(&f).map_err(|e| io_err(&f, e))?;
+        }
+    }
+    Ok(())
+}
+
 /// Writes `DIR/log.csv`, `DIR/summary.json` and `DIR/config.toml`, then (with `plots`) every
-/// figure, the animation and `DIR/report.md`. Returns the files written.
+/// figure, the animation and `DIR/report.md`, after removing what an earlier run left there
+/// ([`output_names`]). Returns the files written.
 pub fn write_outputs(
     dir: &Path,
     o: &Outcome,
@@ -125,6 +183,7 @@ pub fn write_outputs(
 ) -> Result<Vec<PathBuf>, CliError> {
     std::fs::create_dir_all(dir)
         .map_err(|e| CliError::msg(format!("{}: cannot create directory: {e}", dir.display())))?;
+    remove_stale(dir)?;
     let log = dir.join(LOG);
     let mut csv = Vec::new();
     write_csv(&o.run, &mut csv).map_err(|e| io_err(&log, e))?;
@@ -137,14 +196,9 @@ pub fn write_outputs(
     write(&cfg, o.spec.to_toml().as_bytes())?;
     let mut files = vec![log, sj, cfg];
     let wj = dir.join(nanompc_plot::WORLD_FILE);
-    match world_data(o)? {
-        Some(world) => {
-            world.write_json_file(&wj)?;
-            files.push(wj);
-        }
-        // A stale world of an earlier run in the same folder would be drawn by `plot DIR`.
-        None if wj.exists() => std::fs::remove_file(&wj).map_err(|e| io_err(&wj, e))?,
-        None => {}
+    if let Some(world) = world_data(o)? {
+        world.write_json_file(&wj)?;
+        files.push(wj);
     }
     if plots {
         let summary = serde_json::to_value(&o.summary).map_err(|e| CliError::msg(e.to_string()))?;
