@@ -1725,8 +1725,8 @@ impl RunSpec {
         c
     }
 
-    /// What a trajectory file is checked against: [`Limits::default`] with the floor of this
-    /// run, if any: the ground (z = 0) on the realistic plant, and the NMPC's altitude floor
+    /// What a trajectory file (and a named scenario's reference) is checked against:
+    /// [`Limits::default`] with the floor of this run, if any: the ground (z = 0) on the realistic plant, and the NMPC's altitude floor
     /// (`constraints.z_min_m`) when `[constraints] enabled = "on"` with `floor = true`; the
     /// higher of the two. The ideal plant without the floor constraint has none.
     pub fn file_limits(&self) -> Limits {
@@ -1865,8 +1865,45 @@ impl RunSpec {
         // Keep the name the user knows (a file's stem for files; the hover builder's own name).
         if sc.name != FILE_SCENARIO {
             s.name = sc.name.clone();
+            self.check_floor(&s)?;
         }
         Ok(s)
+    }
+
+    /// A named scenario's reference, sampled every 10 ms over the run, must keep above the
+    /// floor of [`RunSpec::file_limits`] (within [`nanompc_traj::FLOOR_TOL_M`]), as a file's
+    /// must; the error names the scenario's parameter table.
+    fn check_floor(&self, s: &Scenario) -> Result<(), CliError> {
+        let Some(floor) = self.file_limits().floor else {
+            return Ok(());
+        };
+        let steps = (s.duration_s / 0.01).ceil() as usize;
+        for k in 0..=steps {
+            let t = (k as f64 * 0.01).min(s.duration_s);
+            let z = s.reference.sample(t).pos[2];
+            if !(z >= floor.z_m - nanompc_traj::FLOOR_TOL_M) {
+                let key = match self.scenario.params.table() {
+                    Some(t) => format!("scenario.{t}"),
+                    None => "scenario.name".to_string(),
+                };
+                return Err(CliError::Config {
+                    file: None,
+                    line: 0,
+                    column: 0,
+                    key: Some(key),
+                    message: format!(
+                        "the reference of `{}` reaches z = {} m at t = {} s, below the floor \
+                         z = {} m ({})",
+                        self.scenario.name,
+                        Readable(z),
+                        Readable(t),
+                        Readable(floor.z_m),
+                        floor.what
+                    ),
+                });
+            }
+        }
+        Ok(())
     }
 
     /// Records the values `build_scenario` chose by default, so that [`RunSpec::to_toml`] writes

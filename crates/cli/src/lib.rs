@@ -443,13 +443,15 @@ fn cmd_sim(a: &SimArgs, ctx: &mut Ctx<'_>) -> Result<Status, CliError> {
             )));
         }
     }
+    // Every input (a trajectory file too) is checked, then the output folder, then the run.
+    let scenario = spec.build_scenario()?;
     if let Some(dir) = &a.output.out {
         outputs::check_out_dir(dir)?;
     }
     let json = a.output.json;
     let mut progress = Progress::new(ctx.interactive && !json);
     let label = format!("{}: simulating", spec.scenario.name);
-    let o = outputs::fly(&spec, &mut progress, &label)?;
+    let o = outputs::fly_scenario(&spec, scenario, &mut progress, &label)?;
     let files = match &a.output.out {
         Some(dir) => outputs::write_outputs(dir, &o, !a.output.no_plots, &mut progress)?,
         None => Vec::new(),

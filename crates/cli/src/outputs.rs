@@ -10,6 +10,7 @@ use nanompc_sim::log::write_csv;
 use nanompc_sim::nmpc::NmpcController;
 use nanompc_sim::obstacle_plant::ObstaclePlant;
 use nanompc_sim::plant13::PlantConfig;
+use nanompc_sim::scenario::Scenario;
 use nanompc_sim::summary::Summary;
 use nanompc_sim::{RatePlant, RunOptions, RunResult, run_with};
 use serde_json::Value;
@@ -43,7 +44,16 @@ pub const DEFAULT_SEED: u64 = 1;
 /// `[obstacles] source`. With the constraints off, a scenario with obstacles is flown without
 /// keep-out rows (the obstacles are still there: a collision ends it as a crash).
 pub fn fly(spec: &RunSpec, progress: &mut Progress, label: &str) -> Result<Outcome, CliError> {
-    let scenario = spec.build_scenario()?;
+    fly_scenario(spec, spec.build_scenario()?, progress, label)
+}
+
+/// [`fly`] with the scenario `spec` built ([`RunSpec::build_scenario`]).
+pub fn fly_scenario(
+    spec: &RunSpec,
+    scenario: Scenario,
+    progress: &mut Progress,
+    label: &str,
+) -> Result<Outcome, CliError> {
     let mut spec = spec.clone();
     spec.record(&scenario);
     let constraints = spec.constraints_for(&scenario);

@@ -133,6 +133,10 @@ fn files(dir: &Path) {
     w("pieces.csv", uav_file(&pieces));
     w("below.csv", "t,x,y,z\n0,0,0,1\n3,0,0,-5\n".into());
     w("fast.toml", "[horizon]\nn = 400\ntf_s = 0.001\n".into());
+    w(
+        "low.toml",
+        "[scenario]\nname = \"hover\"\n[scenario.hover]\npos = [0.0, 0.0, -5.0]\n".into(),
+    );
 }
 
 fn table(dir: &Path) -> Vec<Row> {
@@ -203,6 +207,8 @@ fn table(dir: &Path) -> Vec<Row> {
             0,
         )
         .out(&["\"steps\":50"]),
+        Row::new("a named scenario below the ground", &["sim", "--config", "low.toml"], 1)
+            .err(&["scenario.hover: the reference of `hover` reaches z = -5 m at t = 0 s, below the floor z = 0 m"]),
         // Outputs checked before any work (an hour of flight, a million draws otherwise).
         Row::new(
             "sim --out /proc/x",
