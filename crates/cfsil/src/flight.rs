@@ -129,7 +129,8 @@ impl Controller for Onboard {
 }
 
 /// Flies `flyer` through the campaign scenario `name` (from the ground) on `plant_cfg` with
-/// the firmware of `tree`, `positioning`, and the random streams of `seed`.
+/// the firmware of `tree`, `positioning`, and the random streams of `seed`; the host NMPC is
+/// the campaign's ([`ControllerSet::realistic`]).
 pub fn fly(
     flyer: Flyer,
     name: &str,
@@ -139,19 +140,64 @@ pub fn fly(
     tree: &FirmwareTree,
 ) -> Result<Flight, FlightError> {
     let scenario = campaign::scenario(name)?;
+    let reference = match flyer {
+        Flyer::HostNmpc => None,
+        _ => Some(campaign::scenario(name)?.reference),
+    };
+    let set = ControllerSet::realistic(plant_cfg.nominal_vehicle()?);
+    fly_with(
+        flyer,
+        &set,
+        &scenario,
+        reference,
+        plant_cfg,
+        positioning,
+        seed,
+        tree,
+    )
+}
+
+/// As [`fly`] for a built `scenario` (already started from the ground as the campaigns start
+/// it) with the host controllers of `set`; `reference` is the scenario's reference again, for a
+/// firmware controller to follow (required unless `flyer` is the host NMPC).
+pub fn fly_with(
+    flyer: Flyer,
+    set: &ControllerSet,
+    scenario: &nanompc_sim::Scenario,
+    reference: Option<Box<dyn Trajectory + Send + Sync>>,
+    plant_cfg: &PlantConfig,
+    positioning: Positioning,
+    seed: u64,
+    tree: &FirmwareTree,
+) -> Result<Flight, FlightError> {
+    if scenario.world.is_some() {
+        return Err(FlightError::Campaign(campaign::CampaignError::Invalid(
+            format!(
+                "scenario '{}' has obstacles: the firmware plant has no Multi-ranger deck yet (fly it \
+             on the realistic plant)",
+                scenario.name
+            ),
+        )));
+    }
     let v = plant_cfg.nominal_vehicle()?;
+    let need = || {
+        FlightError::Campaign(campaign::CampaignError::Invalid(
+            "a firmware controller needs the scenario's reference".into(),
+        ))
+    };
     let commander = match flyer {
         Flyer::HostNmpc => Commander::HostRates,
         Flyer::Onboard(kind) => Commander::Onboard {
             kind,
-            reference: campaign::scenario(name)?.reference,
+            reference: reference.ok_or_else(need)?,
         },
         Flyer::OutOfTree => {
+            let reference = reference.ok_or_else(need)?;
             if !crate::stabilizer::claim_out_of_tree() {
                 return Err(FlightError::OutOfTreeUsed);
             }
             Commander::OutOfTree {
-                reference: campaign::scenario(name)?.reference,
+                reference,
                 period_ms: nanompc_cf::PERIOD_MS,
             }
         }
@@ -167,7 +213,7 @@ pub fn fly(
     let mut ctrl: Box<dyn Controller> = match flyer {
         Flyer::HostNmpc => campaign::build_controller(
             campaign::ControllerKind::Nmpc,
-            &ControllerSet::realistic(v),
+            set,
             plant.sensor_link(),
             thrust0,
             None,
@@ -178,7 +224,7 @@ pub fn fly(
         duration_s: None,
         gravity_m_s2: v.gravity_m_s2,
     };
-    let result = run_with(ctrl.as_mut(), &mut plant, &scenario, &opts, &mut |_, _| {});
+    let result = run_with(ctrl.as_mut(), &mut plant, scenario, &opts, &mut |_, _| {});
     let crash = plant.crash();
     let fw = plant.stabilizer().firmware();
     Ok(Flight {

@@ -34,6 +34,23 @@ pub struct CompareArgs {
     /// position figures (DIR/trajectory_3d.{svg,png}, DIR/position.{svg,png}).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
+    /// The plant: realistic, or firmware (the firmware's own estimator, controllers and power
+    /// distribution from a checkout: the host NMPC, the out-of-tree controller and the
+    /// firmware's PID, Mellinger, Brescianini and Lee; `nanompc firmware fly`).
+    #[arg(long, value_enum, default_value_t = CampaignPlant::Realistic)]
+    pub plant: CampaignPlant,
+    /// The crazyflie-firmware checkout of `--plant firmware` (default: $CRAZYFLIE_FIRMWARE).
+    #[arg(long, value_name = "DIR")]
+    pub cf_firmware: Option<PathBuf>,
+}
+
+/// `--plant` of the campaigns.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum CampaignPlant {
+    /// The realistic plant (docs/realism.md).
+    Realistic,
+    /// The realistic plant with the firmware's own code in the loop (docs/firmware.md).
+    Firmware,
 }
 
 /// `nanompc sweep`.
@@ -57,6 +74,14 @@ pub struct SweepArgs {
     /// Write one CSV row per run to FILE (for `nanompc sweep-merge`).
     #[arg(long, value_name = "FILE.csv")]
     pub out: Option<PathBuf>,
+    /// The plant: realistic, or firmware (the host NMPC and the firmware's PID, Mellinger,
+    /// Brescianini and Lee on the firmware's own estimator and power distribution; `nanompc
+    /// firmware sweep`).
+    #[arg(long, value_enum, default_value_t = CampaignPlant::Realistic)]
+    pub plant: CampaignPlant,
+    /// The crazyflie-firmware checkout of `--plant firmware` (default: $CRAZYFLIE_FIRMWARE).
+    #[arg(long, value_name = "DIR")]
+    pub cf_firmware: Option<PathBuf>,
 }
 
 /// Draws a sweep may have (`--runs`).
@@ -89,6 +114,17 @@ fn json_text<T: serde::Serialize>(v: &T) -> Result<String, CliError> {
 /// `nanompc compare SCENARIO`.
 pub fn cmd_compare(a: &CompareArgs, ctx: &mut Ctx<'_>) -> Result<Status, CliError> {
     let sc = campaign::scenario(&a.scenario).map_err(cerr)?;
+    if a.plant == CampaignPlant::Firmware {
+        if a.out.is_some() {
+            return Err(CliError::msg(
+                "--out: the firmware plant's comparison prints its table (or --json) only",
+            ));
+        }
+        let c = crate::firmware::CheckoutArg {
+            cf_firmware: a.cf_firmware.clone(),
+        };
+        return crate::firmware::fly_all(&c, &a.scenario, a.seed, a.json, ctx);
+    }
     if let Some(dir) = &a.out {
         check_out_dir(dir)?;
     }
@@ -155,6 +191,26 @@ fn write_comparison(dir: &Path, scenario: &str, c: &Comparison) -> Result<Vec<Pa
 /// `nanompc sweep SCENARIO --runs K`.
 pub fn cmd_sweep(a: &SweepArgs, ctx: &mut Ctx<'_>) -> Result<(), CliError> {
     let sc = campaign::scenario(&a.scenario).map_err(cerr)?;
+    if a.plant == CampaignPlant::Firmware {
+        if a.shard.is_some() || a.json {
+            return Err(CliError::msg(
+                "--shard and --json: not on the firmware plant yet (its sweep prints a table and \
+                 writes --out FILE.csv)",
+            ));
+        }
+        let c = crate::firmware::CheckoutArg {
+            cf_firmware: a.cf_firmware.clone(),
+        };
+        return crate::firmware::sweep(
+            &c,
+            &a.scenario,
+            a.runs,
+            a.seed,
+            "all",
+            a.out.as_deref(),
+            ctx,
+        );
+    }
     let mut cfg = SweepConfig::new(a.runs, a.seed);
     if let Some(s) = &a.shard {
         cfg.shard = Shard::parse(s).map_err(cerr)?;

@@ -189,8 +189,20 @@ enum_arg!(
         /// The 13-state rigid body with motors, the firmware's rate loop, estimate noise and
         /// latency, flown from the ground (`nanompc_sim::plant13`, docs/realism.md).
         Realistic => "realistic",
+        /// The realistic plant with the firmware's own Kalman estimator, rate loop and power
+        /// distribution compiled from a crazyflie-firmware checkout (`--cf-firmware DIR` or
+        /// `CRAZYFLIE_FIRMWARE`; docs/firmware.md), motion capture at 100 Hz.
+        Firmware => "firmware",
     }
 );
+
+impl PlantKind {
+    /// Whether runs start on the ground with the campaign's NMPC (the realistic plant and the
+    /// firmware plant built on it).
+    pub fn is_realistic(self) -> bool {
+        matches!(self, PlantKind::Realistic | PlantKind::Firmware)
+    }
+}
 
 enum_arg!(
     /// Whether the NMPC has its soft path constraints (`[constraints] enabled`).
@@ -1730,7 +1742,7 @@ impl RunSpec {
     /// (`constraints.z_min_m`) when `[constraints] enabled = "on"` with `floor = true`; the
     /// higher of the two. The ideal plant without the floor constraint has none.
     pub fn file_limits(&self) -> Limits {
-        let ground = (self.plant.kind == PlantKind::Realistic).then_some(Floor {
+        let ground = self.plant.kind.is_realistic().then_some(Floor {
             z_m: 0.0,
             what: "the ground the realistic plant stands on",
         });
@@ -1754,6 +1766,11 @@ impl RunSpec {
                 self.plant.substeps
             ),
             PlantKind::Realistic => realistic_description(&PlantConfig::default()),
+            PlantKind::Firmware => format!(
+                "{}, with the firmware's Kalman estimator (motion capture at 100 Hz), rate loop and \
+                 power distribution from a crazyflie-firmware checkout",
+                realistic_description(&PlantConfig::default())
+            ),
         }
     }
 
@@ -2046,7 +2063,9 @@ impl RunSpec {
             "kind",
             &qs(self.plant.kind.name()),
             "realistic: 13-state rigid body, motors, rate loop, noise, latency, from the ground | \
-             rate: the 10-state rate model (body rates follow the command; --plant ideal)",
+             rate: the 10-state rate model (body rates follow the command; --plant ideal) | \
+             firmware: realistic with the firmware's own estimator, rate loop and power \
+             distribution (--cf-firmware DIR or CRAZYFLIE_FIRMWARE)",
         );
         w.kv(
             "substeps",

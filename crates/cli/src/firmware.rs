@@ -140,7 +140,7 @@ pub fn cmd_firmware(a: &FirmwareArgs, ctx: &mut Ctx<'_>) -> Result<(), CliError>
                     )));
                 }
             };
-            fly(checkout, scenario, controller, *seed, *json, p, ctx)
+            fly(checkout, scenario, controller, *seed, *json, p, ctx).map(|_| ())
         }
         FirmwareAction::Sweep {
             checkout,
@@ -204,7 +204,8 @@ fn flyers_of(controller: &str) -> Result<Vec<Flyer>, CliError> {
     }
 }
 
-fn sweep(
+/// `nanompc sweep --plant firmware` and `nanompc firmware sweep`.
+pub fn sweep(
     c: &CheckoutArg,
     scenario: &str,
     runs: usize,
@@ -303,6 +304,19 @@ fn sweep(
     w(ctx.out, &text)
 }
 
+/// `nanompc compare SCENARIO --plant firmware`: every flyer, motion capture; crashed flights
+/// give the crash status.
+pub fn fly_all(
+    c: &CheckoutArg,
+    scenario: &str,
+    seed: u64,
+    json: bool,
+    ctx: &mut Ctx<'_>,
+) -> Result<crate::Status, CliError> {
+    let crashed = fly(c, scenario, "all", seed, json, Positioning::default(), ctx)?;
+    Ok(crate::Status::crashed_if(crashed))
+}
+
 fn fly(
     c: &CheckoutArg,
     scenario: &str,
@@ -311,8 +325,9 @@ fn fly(
     json: bool,
     positioning: Positioning,
     ctx: &mut Ctx<'_>,
-) -> Result<(), CliError> {
+) -> Result<bool, CliError> {
     let flyers = flyers_of(controller)?;
+    let mut crashed = false;
     nanompc_sim::campaign::scenario(scenario).map_err(|e| {
         CliError::msg(format!(
             "{e}; scenarios: {}",
@@ -344,6 +359,7 @@ fn fly(
         let r = flight::fly(f, scenario, &plant, positioning, seed, &tree)
             .map_err(|e| CliError::msg(e.to_string()))?;
         let m = &r.summary.metrics;
+        crashed |= r.crash.is_some();
         if json {
             let mut v =
                 serde_json::to_value(&r.summary).map_err(|e| CliError::msg(e.to_string()))?;
@@ -363,5 +379,6 @@ fn fly(
             ));
         }
     }
-    w(ctx.out, &text)
+    w(ctx.out, &text)?;
+    Ok(crashed)
 }

@@ -126,6 +126,9 @@ pub enum PlantArg {
     Realistic,
     /// The controller's own model (the 10-state rate model, `[plant] kind = "rate"`).
     Ideal,
+    /// The realistic plant with the firmware's own Kalman estimator, rate loop and power
+    /// distribution from a crazyflie-firmware checkout (`--cf-firmware DIR`; docs/firmware.md).
+    Firmware,
 }
 
 impl PlantArg {
@@ -134,6 +137,7 @@ impl PlantArg {
         match self {
             PlantArg::Realistic => PlantKind::Realistic,
             PlantArg::Ideal => PlantKind::Rate,
+            PlantArg::Firmware => PlantKind::Firmware,
         }
     }
 }
@@ -212,6 +216,10 @@ pub struct SimArgs {
     /// ideal plant; the realistic plant flies the campaign's NMPC.
     #[arg(long, value_enum)]
     pub plant: Option<PlantArg>,
+    /// The crazyflie-firmware checkout of `--plant firmware` (after `make cf2_defconfig`;
+    /// default: $CRAZYFLIE_FIRMWARE).
+    #[arg(long, value_name = "DIR")]
+    pub cf_firmware: Option<PathBuf>,
     /// The NMPC's soft path constraints (floor, speed, tilt, keep-out): auto (on for the
     /// obstacle scenarios), on, or off (none: the baseline).
     #[arg(long, value_enum, value_name = "MODE")]
@@ -438,7 +446,7 @@ fn cmd_sim(a: &SimArgs, ctx: &mut Ctx<'_>) -> Result<Status, CliError> {
         return Ok(Status::Ok);
     }
     let spec = a.spec()?;
-    if spec.plant.kind == PlantKind::Realistic {
+    if spec.plant.kind.is_realistic() {
         let flags = a.ideal_only_flags();
         if !flags.is_empty() {
             return Err(CliError::msg(format!(
@@ -456,7 +464,13 @@ fn cmd_sim(a: &SimArgs, ctx: &mut Ctx<'_>) -> Result<Status, CliError> {
     let json = a.output.json;
     let mut progress = Progress::new(ctx.interactive && !json);
     let label = format!("{}: simulating", spec.scenario.name);
-    let o = outputs::fly_scenario(&spec, scenario, &mut progress, &label)?;
+    let o = outputs::fly_scenario_on(
+        &spec,
+        scenario,
+        &mut progress,
+        &label,
+        a.cf_firmware.as_deref(),
+    )?;
     let files = match &a.output.out {
         Some(dir) => outputs::write_outputs(dir, &o, !a.output.no_plots, &mut progress)?,
         None => Vec::new(),

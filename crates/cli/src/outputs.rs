@@ -1,7 +1,7 @@
 //! Flying a resolved run and writing what it produced: log, summary, configuration, figures,
 //! animation and report.
 
-use crate::config::{PlantKind, RunSpec, realistic_description};
+use crate::config::{PlantKind, RunSpec};
 use crate::error::{CliError, io_err};
 use crate::progress::Progress;
 use nanompc_plot::{Figure, LogData, PlotOptions};
@@ -54,10 +54,22 @@ pub fn fly_scenario(
     progress: &mut Progress,
     label: &str,
 ) -> Result<Outcome, CliError> {
+    fly_scenario_on(spec, scenario, progress, label, None)
+}
+
+/// As [`fly_scenario`], with the crazyflie-firmware checkout of the firmware plant (`None`:
+/// `CRAZYFLIE_FIRMWARE`).
+pub fn fly_scenario_on(
+    spec: &RunSpec,
+    scenario: Scenario,
+    progress: &mut Progress,
+    label: &str,
+    cf_firmware: Option<&Path>,
+) -> Result<Outcome, CliError> {
     let mut spec = spec.clone();
     spec.record(&scenario);
     let constraints = spec.constraints_for(&scenario);
-    if spec.plant.kind == PlantKind::Realistic {
+    if spec.plant.kind.is_realistic() {
         let pc = PlantConfig::default();
         let cerr = |e: CampaignError| CliError::msg(format!("realistic plant: {e}"));
         let vehicle = pc
@@ -71,11 +83,28 @@ pub fn fly_scenario(
         spec.set_vehicle(&pc.vehicle).map_err(CliError::msg)?;
         let sc = campaign::ground_start(scenario, campaign::TAKEOFF_S);
         progress.update(label, 0, 1);
-        let o = campaign::run_one_with(ControllerKind::Nmpc, &set, &sc, &pc, DEFAULT_SEED)
-            .map_err(cerr)?;
-        let (run, crash, min_dist) = (o.result, o.crash, o.min_obstacle_dist_m);
+        let (run, crash, min_dist) = if spec.plant.kind == PlantKind::Firmware {
+            let tree = nanompc_cfsil::FirmwareTree::locate(cf_firmware, None)
+                .map_err(|e| CliError::msg(e.to_string()))?;
+            let f = nanompc_cfsil::flight::fly_with(
+                nanompc_cfsil::flight::Flyer::HostNmpc,
+                &set,
+                &sc,
+                None,
+                &pc,
+                nanompc_cfsil::stabilizer::Positioning::default(),
+                DEFAULT_SEED,
+                &tree,
+            )
+            .map_err(|e| CliError::msg(format!("firmware plant: {e}")))?;
+            (f.result, f.crash, None)
+        } else {
+            let o = campaign::run_one_with(ControllerKind::Nmpc, &set, &sc, &pc, DEFAULT_SEED)
+                .map_err(cerr)?;
+            (o.result, o.crash, o.min_obstacle_dist_m)
+        };
         progress.update(label, 1, 1);
-        let summary = Summary::of(&run, &set.nmpc, &realistic_description(&pc))
+        let summary = Summary::of(&run, &set.nmpc, &spec.plant_description())
             .with_crash(crash.map(|c| (c.t_s, c.reason.as_str())))
             .with_obstacle_dist(min_dist);
         return Ok(Outcome { spec, run, summary });
@@ -229,7 +258,7 @@ pub fn world_data(o: &Outcome) -> Result<Option<nanompc_plot::WorldData>, CliErr
     use nanompc_quad::Shape;
     let scenario = o.spec.build_scenario()?;
     let margin_m = o.spec.constraints_for(&scenario).map(|c| c.margin_m);
-    let world = if o.spec.plant.kind == PlantKind::Realistic {
+    let world = if o.spec.plant.kind.is_realistic() {
         campaign::ground_start(scenario, campaign::TAKEOFF_S).world
     } else {
         scenario.world
