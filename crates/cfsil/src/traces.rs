@@ -11,11 +11,14 @@
 //! - `rate_loop.csv`: `controllerPid` in rate mode (roll, pitch, yaw rates as setpoints, thrust
 //!   on the legacy scale, as the NMPC's commands reach the firmware), then `powerDistribution`
 //!   and `powerDistributionCap`: one row per 1 kHz stabilizer tick.
+//! - `position_pid.csv`, `mellinger.csv`: `controllerPid` and `controllerMellinger` with position
+//!   setpoints (steps of position and yaw) on a fixed state sequence (a lagged approach to the
+//!   setpoint, a few degrees of attitude wobble, noise): their int16 commands and thrust.
 //! - `constants.csv`: the platform's thrust limits, motor curve and rates.
 
 use crate::{ControllerKind, Firmware};
 use nanompc_cf::convert::{RateCommand, rate_setpoint};
-use nanompc_cf::types::{Control, SensorData, Setpoint, State, control_mode};
+use nanompc_cf::types::{Control, SensorData, Setpoint, State, control_mode, mode};
 use std::fmt::Write as _;
 
 /// The command that regenerates the traces.
@@ -232,6 +235,170 @@ pub fn rate_loop(fw: &mut Firmware) -> Trace {
     }
 }
 
+/// The reference of the position-controller trace at tick `k`: position steps (x, y, z in m)
+/// and a yaw step (deg).
+fn position_setpoint(k: u32) -> ([f32; 3], f32) {
+    match k {
+        0..1000 => ([0.0, 0.0, 0.5], 0.0),
+        1000..2000 => ([0.3, -0.2, 0.8], 20.0),
+        _ => ([-0.1, 0.4, 0.6], -10.0),
+    }
+}
+
+/// The state of the position-controller trace at tick `k`: the position follows the setpoint
+/// through a 0.3 s first-order lag (from (0, 0, 0.4)), the velocity is the lag's derivative, the
+/// attitude a slow wobble of a few degrees, the gyro its derivative; plus noise.
+fn position_states() -> Vec<(State, SensorData)> {
+    let mut noise = Lcg::new(23);
+    let mut p = [0.0f32, 0.0, 0.4];
+    let mut yaw = 0.0f32;
+    let a = 1.0 - (-1.0f32 / 300.0).exp();
+    let mut out = Vec::with_capacity(3000);
+    for k in 0..3000u32 {
+        let (sp, sp_yaw) = position_setpoint(k);
+        let mut v = [0.0f32; 3];
+        for i in 0..3 {
+            let d = a * (sp[i] - p[i]);
+            p[i] += d;
+            v[i] = d * 1000.0;
+        }
+        yaw += a * (sp_yaw - yaw);
+        let t = k as f32 / 1000.0;
+        let roll = 3.0 * (2.0 * core::f32::consts::PI * 0.7 * t).sin();
+        let pitch = -2.0 * (2.0 * core::f32::consts::PI * 0.5 * t).sin();
+        let mut st = State::default();
+        st.position.x = p[0] + 0.001 * noise.next_f32();
+        st.position.y = p[1] + 0.001 * noise.next_f32();
+        st.position.z = p[2] + 0.001 * noise.next_f32();
+        st.velocity.x = v[0] + 0.01 * noise.next_f32();
+        st.velocity.y = v[1] + 0.01 * noise.next_f32();
+        st.velocity.z = v[2] + 0.01 * noise.next_f32();
+        st.attitude.roll = roll;
+        st.attitude.pitch = pitch;
+        st.attitude.yaw = yaw;
+        let (sr, cr) = (0.5 * roll.to_radians()).sin_cos();
+        let (sp_, cp) = (0.5 * (-pitch).to_radians()).sin_cos();
+        let (sy, cy) = (0.5 * yaw.to_radians()).sin_cos();
+        st.attitude_quaternion.w = cr * cp * cy + sr * sp_ * sy;
+        st.attitude_quaternion.x = sr * cp * cy - cr * sp_ * sy;
+        st.attitude_quaternion.y = cr * sp_ * cy + sr * cp * sy;
+        st.attitude_quaternion.z = cr * cp * sy - sr * sp_ * cy;
+        let mut se = SensorData::default();
+        se.gyro.x =
+            3.0 * 2.0 * core::f32::consts::PI * 0.7 * (2.0 * core::f32::consts::PI * 0.7 * t).cos();
+        se.gyro.y =
+            2.0 * 2.0 * core::f32::consts::PI * 0.5 * (2.0 * core::f32::consts::PI * 0.5 * t).cos();
+        se.gyro.z = a * (sp_yaw - yaw) * 1000.0;
+        se.acc.z = 1.0;
+        out.push((st, se));
+    }
+    out
+}
+
+/// A position controller's trace (`controllerPid`, or `controllerMellinger`) on the state
+/// sequence of [`position_states`] with high-level-commander-like setpoints (position, yaw).
+fn position_trace(fw: &mut Firmware, kind: ControllerKind, name: &'static str) -> Trace {
+    fw.controller_init(kind);
+    let mut s = header(
+        fw,
+        name,
+        &format!(
+            "controller{} with position setpoints (mode.x = mode.y = mode.z = modeAbs, \
+             mode.yaw = modeAbs) on a fixed state sequence; one row per 1 kHz tick",
+            match kind {
+                ControllerKind::Pid => "Pid",
+                ControllerKind::Mellinger => "Mellinger",
+                ControllerKind::Brescianini => "Brescianini",
+                ControllerKind::Lee => "Lee",
+            }
+        ),
+        &[
+            "tick",
+            "sp_x",
+            "sp_y",
+            "sp_z",
+            "sp_yaw_deg",
+            "x",
+            "y",
+            "z",
+            "vx",
+            "vy",
+            "vz",
+            "roll_deg",
+            "pitch_deg",
+            "yaw_deg",
+            "qw",
+            "qx",
+            "qy",
+            "qz",
+            "gyro_x",
+            "gyro_y",
+            "gyro_z",
+            "out_roll",
+            "out_pitch",
+            "out_yaw",
+            "out_thrust",
+        ],
+    );
+    let mut control = Control::default();
+    for (k, (st, se)) in position_states().iter().enumerate() {
+        let k = k as u32;
+        let (p, yaw) = position_setpoint(k);
+        let mut sp = Setpoint {
+            timestamp: k,
+            ..Setpoint::default()
+        };
+        sp.position.x = p[0];
+        sp.position.y = p[1];
+        sp.position.z = p[2];
+        sp.attitude.yaw = yaw;
+        sp.mode.x = mode::ABS;
+        sp.mode.y = mode::ABS;
+        sp.mode.z = mode::ABS;
+        sp.mode.yaw = mode::ABS;
+        fw.controller(kind, &mut control, &sp, se, st, k);
+        // SAFETY: both controllers write the legacy member (control_mode LEGACY).
+        let l = unsafe { control.u.legacy };
+        let q = st.attitude_quaternion;
+        let _ = writeln!(
+            s,
+            "{k},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{},{},{},{:?}",
+            p[0],
+            p[1],
+            p[2],
+            yaw,
+            st.position.x,
+            st.position.y,
+            st.position.z,
+            st.velocity.x,
+            st.velocity.y,
+            st.velocity.z,
+            st.attitude.roll,
+            st.attitude.pitch,
+            st.attitude.yaw,
+            q.w,
+            q.x,
+            q.y,
+            q.z,
+            se.gyro.x,
+            se.gyro.y,
+            se.gyro.z,
+            l.roll,
+            l.pitch,
+            l.yaw,
+            l.thrust
+        );
+    }
+    Trace {
+        name: if name == "position_pid" {
+            "position_pid.csv"
+        } else {
+            "mellinger.csv"
+        },
+        text: s,
+    }
+}
+
 /// The platform constants' trace.
 pub fn constants(fw: &Firmware) -> Trace {
     let c = fw.constants();
@@ -265,5 +432,11 @@ pub fn constants(fw: &Firmware) -> Trace {
 
 /// Every trace.
 pub fn record(fw: &mut Firmware) -> Vec<Trace> {
-    vec![gyro_lpf(fw), rate_loop(fw), constants(fw)]
+    vec![
+        gyro_lpf(fw),
+        rate_loop(fw),
+        position_trace(fw, ControllerKind::Pid, "position_pid"),
+        position_trace(fw, ControllerKind::Mellinger, "mellinger"),
+        constants(fw),
+    ]
 }

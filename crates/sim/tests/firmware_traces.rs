@@ -127,3 +127,63 @@ fn the_platform_constants_are_the_firmwares() {
     assert_eq!(value("attitude_hz"), RateLoopConfig::default().rate_hz);
     assert_eq!(value("main_loop_hz"), RateLoopConfig::default().gyro_hz);
 }
+
+/// The position controller's thrust: the firmware's `positionController` (100 Hz: position
+/// PID -> vertical velocity setpoint, limited to 1.1 m/s -> velocity PID -> thrust in legacy
+/// units, 36000 at hover, at least 20000) and the baseline's z path on the same state sequence.
+/// (The roll and pitch path is not compared: the firmware closes its attitude loop at 500 Hz
+/// and its commands in the trace are after its rate loop; the baseline runs at 100 Hz.)
+#[test]
+fn the_pid_baselines_thrust_is_the_firmwares() {
+    use nanompc_quad::Vehicle;
+    use nanompc_sim::baseline_pid::{CascadedPid, FW_THRUST_UNIT_N, PidConfig};
+    use nanompc_sim::{Controller, State};
+    use nanompc_traj::{Sample, Trajectory};
+    struct Steps(Vec<([f64; 3], f64)>);
+    impl Trajectory for Steps {
+        fn sample(&self, t: f64) -> Sample {
+            let k = ((t * 1000.0).round() as usize).min(self.0.len() - 1);
+            Sample {
+                pos: self.0[k].0,
+                yaw: self.0[k].1.to_radians(),
+                ..Sample::default()
+            }
+        }
+    }
+    let t = Trace::read("position_pid.csv");
+    let reference = Steps(
+        t.rows
+            .iter()
+            .map(|r| {
+                (
+                    [t.get(r, "sp_x"), t.get(r, "sp_y"), t.get(r, "sp_z")],
+                    t.get(r, "sp_yaw_deg"),
+                )
+            })
+            .collect(),
+    );
+    let mut pid = CascadedPid::new(PidConfig::firmware(Vehicle::CF21_BARE, 0.01));
+    let mut worst = 0.0f64;
+    let mut checked = 0;
+    for r in &t.rows {
+        let tick = t.get(r, "tick") as u64;
+        if !tick.is_multiple_of(10) {
+            continue;
+        }
+        let s = State {
+            pos: [t.get(r, "x"), t.get(r, "y"), t.get(r, "z")],
+            quat: [t.get(r, "qw"), t.get(r, "qx"), t.get(r, "qy"), t.get(r, "qz")],
+            vel: [t.get(r, "vx"), t.get(r, "vy"), t.get(r, "vz")],
+            rates: [0.0; 3],
+        };
+        let (cmd, _) = pid.step(tick as f64 / 1000.0, &s, &reference);
+        let units = cmd.thrust_n / FW_THRUST_UNIT_N;
+        worst = worst.max((units - t.get(r, "out_thrust")).abs());
+        checked += 1;
+    }
+    eprintln!("position PID thrust: largest difference {worst:e} units of 65535");
+    assert_eq!(checked, 300);
+    // The firmware computes in f32, the baseline in f64: thrusts of ~35000 units agree to a
+    // few f32 ulps (0.004 units each); bound 0.1 units, 1/20 of what one motor command changes.
+    assert!(worst <= 0.1, "largest difference {worst} units");
+}
