@@ -3,7 +3,7 @@
 //! `objcopy --keep-global-symbols`):
 //!
 //! 1. `cargo build --release -p nanompc-cf --target thumbv7em-none-eabihf` (the static library);
-//! 2. `ld -r --whole-archive libnanompc_cf.a -o nanompc-all.o`;
+//! 2. `ld -r -z noexecstack --whole-archive libnanompc_cf.a -o nanompc-all.o`;
 //! 3. `objcopy --keep-global-symbols=keep-symbols.txt nanompc-all.o nanompc.o`;
 //! 4. checks that `nanompc.o` defines exactly the listed global symbols (so no `memcpy` and friends
 //!    leak into the firmware);
@@ -125,11 +125,18 @@ pub fn measure(root: &Path, cargo: &str) -> Result<Measured, String> {
     let obj = out.join("nanompc.o");
     run(
         Command::new(&lld)
-            .args(["-flavor", "gnu", "-r", "--whole-archive"])
+            .args([
+                "-flavor",
+                "gnu",
+                "-r",
+                "-z",
+                "noexecstack",
+                "--whole-archive",
+            ])
             .arg(&lib)
             .arg("-o")
             .arg(&all),
-        "ld -r --whole-archive",
+        "ld -r -z noexecstack --whole-archive",
     )?;
     run(
         Command::new(&objcopy)
