@@ -28,7 +28,7 @@
  *   - otherwise (never solved, or no success for NMPC_STALE_OFF_MS): thrust 0, motors off.
  *
  * Threading: controllerOutOfTree* from the stabilizer task only; nmpc_task_init and
- * nmpc_task_step from one app task only; the trajectory and statistics functions from any task.
+ * nmpc_task_step from one app task only; nmpc_get_stats from any task.
  * Nothing blocks: the two tasks exchange data through sequence locks.
  */
 #ifndef NANOMPC_CF_H
@@ -41,7 +41,7 @@
 extern "C" {
 #endif
 
-/* Status codes of nmpc_task_init / nmpc_task_step / nmpc_trajectory_start. */
+/* Status codes of nmpc_task_init / nmpc_task_step. */
 #define NMPC_OK 0                   /* a solution was published */
 #define NMPC_IDLE 1                 /* not a position setpoint: nothing to solve */
 #define NMPC_NO_STATE 2             /* the stabilizer has not published a state yet */
@@ -58,13 +58,6 @@ extern "C" {
 /* Horizon of the flashed controller (shooting intervals over 1 s). */
 #define NMPC_HORIZON 10
 
-/* One trajectory piece, the layout of the firmware's struct poly4d (pptraj.h): coefficients of
- * x, y, z [m] and yaw [rad] in ascending powers of the piece's local time, then its duration. */
-typedef struct {
-  float p[4][8];
-  float duration;
-} nmpc_poly4d_t;
-
 /* Statistics of the NMPC task. */
 typedef struct {
   uint32_t solves;        /* RTI steps run */
@@ -80,14 +73,6 @@ int32_t nmpc_task_init(void);
 /* One RTI step: reads the newest state and reference, prepares, reads the newest state again,
  * feeds back and publishes [T, w]. App task, every NMPC_PERIOD_MS. */
 int32_t nmpc_task_step(void);
-
-/* Tracks an uploaded trajectory (instead of extrapolating the setpoint) from now on, while the
- * setpoint is a position setpoint. The pieces are not copied: they must stay valid and unchanged
- * until nmpc_trajectory_stop or the next start. */
-int32_t nmpc_trajectory_start(const nmpc_poly4d_t *pieces, uint32_t count);
-
-/* Back to the setpoint's reference. */
-void nmpc_trajectory_stop(void);
 
 /* Copies the task's statistics. */
 void nmpc_get_stats(nmpc_stats_t *out);

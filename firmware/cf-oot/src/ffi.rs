@@ -2,13 +2,13 @@
 //! (declared in include/nanompc_cf.h; the list of exported names is app/keep-symbols.txt).
 //!
 //! Threading contract (also in the header): `controllerOutOfTree*` are called by the stabilizer
-//! task only; `nmpc_task_init`, `nmpc_task_step` by the app task only; the trajectory and
-//! statistics functions from any task.
+//! task only; `nmpc_task_init`, `nmpc_task_step` by the app task only; the statistics from any
+//! task.
 
 use crate::exchange::SeqLock;
 use crate::fallback::Limits;
 use crate::glue::{Glue, Stats, Task, callback, status};
-use crate::types::{Control, Poly4d, SensorData, Setpoint, State};
+use crate::types::{Control, SensorData, Setpoint, State};
 use crate::{BUFFER_LEN, CONFIG};
 use core::cell::UnsafeCell;
 use core::mem::MaybeUninit;
@@ -207,23 +207,6 @@ pub extern "C" fn nmpc_task_step() -> i32 {
     r
 }
 
-/// `int32_t nmpc_trajectory_start(const nmpc_poly4d_t *pieces, uint32_t count)`.
-///
-/// # Safety
-/// `pieces` valid and unchanged for `count` pieces until `nmpc_trajectory_stop` or the next
-/// start (e.g. the firmware's trajectory memory, or a static array).
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn nmpc_trajectory_start(pieces: *const Poly4d, count: u32) -> i32 {
-    // SAFETY: the caller's contract.
-    unsafe { GLUE.start_trajectory(pieces, count) }
-}
-
-/// `void nmpc_trajectory_stop(void)`.
-#[unsafe(no_mangle)]
-pub extern "C" fn nmpc_trajectory_stop() {
-    GLUE.stop_trajectory();
-}
-
 /// `void nmpc_get_stats(nmpc_stats_t *out)`.
 ///
 /// # Safety
@@ -307,7 +290,6 @@ mod tests {
             nmpc_get_stats(core::ptr::null_mut());
             controllerOutOfTree(core::ptr::null_mut(), &sp, &sensors, &st, 502);
         }
-        nmpc_trajectory_stop();
     }
 
     /// Every name the relocatable object keeps global is declared in the C header (or, for the
@@ -321,7 +303,7 @@ mod tests {
             .map(str::trim)
             .filter(|l| !l.is_empty() && !l.starts_with('#'))
             .collect();
-        assert_eq!(names.len(), 8);
+        assert_eq!(names.len(), 6);
         for n in names {
             assert!(
                 header.contains(&format!("{n}(")),

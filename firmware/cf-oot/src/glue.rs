@@ -5,16 +5,16 @@
 //!   ([`crate::fallback`]) and builds the setpoint for the firmware's PID controller; no solver
 //!   work.
 //! - [`Task::step`] runs in the app task at the NMPC's rate: it reads the state, writes the stage
-//!   references (from the setpoint, or from an uploaded trajectory), runs `prepare`, reads the
-//!   newest state again, runs `feedback` and publishes `[T, w]` stamped with the state's time.
+//!   references (the setpoint extrapolated over the horizon), runs `prepare`, reads the newest
+//!   state again, runs `feedback` and publishes `[T, w]` stamped with the state's time.
 
 use crate::convert::{is_position_setpoint, level_setpoint, rad, rate_setpoint, state_to_x0};
 use crate::exchange::{Reader, SeqLock, Words};
 use crate::fallback::{Decision, Limits, Solution, decide};
-use crate::types::{Poly4d, Setpoint, State, mode};
+use crate::types::{Setpoint, State, mode};
 use core::sync::atomic::{AtomicU32, Ordering};
 use nanompc_onboard::OnboardNmpc;
-use nanompc_onboard::reference::{Extrapolated, Piecewise};
+use nanompc_onboard::reference::Extrapolated;
 
 /// Status codes of the C API (`NMPC_*` in nanompc_cf.h).
 pub mod status {
@@ -152,8 +152,6 @@ pub struct Glue {
     solution: SeqLock<SOLUTION_WORDS>,
     /// The callback's own copy of the last solution it could read.
     cached: SeqLock<SOLUTION_WORDS>,
-    /// Uploaded trajectory: pointer (two words), piece count, start step, active flag.
-    trajectory: SeqLock<5>,
     /// Callback decisions by kind: pass-through, nmpc, level, off.
     decisions: [AtomicU32; 4],
     /// The limits the callback applies.
@@ -169,7 +167,6 @@ impl Glue {
             state: SeqLock::new(),
             solution: SeqLock::new(),
             cached: SeqLock::new(),
-            trajectory: SeqLock::new(),
             decisions: [const { AtomicU32::new(0) }; 4],
             limits,
             hover_thrust_n,
@@ -190,41 +187,6 @@ impl Glue {
     /// The newest published solution.
     pub fn latest_solution(&self) -> Option<Solution> {
         self.solution.read(4).map(|(_, w)| decode_solution(&w))
-    }
-
-    /// Starts tracking `count` pieces at `pieces` from the newest state's time on.
-    ///
-    /// # Safety
-    /// `pieces` must point to `count` valid [`Poly4d`] that stay valid and unchanged until
-    /// [`Self::stop_trajectory`] or the next start.
-    pub unsafe fn start_trajectory(&self, pieces: *const Poly4d, count: u32) -> i32 {
-        if pieces.is_null() || count == 0 {
-            return status::ERR_ARGS;
-        }
-        let now = self.latest_state(4).map(|m| m.stamp).unwrap_or(0);
-        let p = pieces as usize as u64;
-        self.trajectory
-            .write(&[p as u32, (p >> 32) as u32, count, now, 1]);
-        status::OK
-    }
-
-    /// Stops tracking the uploaded trajectory (back to the setpoint's reference).
-    pub fn stop_trajectory(&self) {
-        self.trajectory.write(&[0; 5]);
-    }
-
-    /// The active trajectory: pieces and start step.
-    fn trajectory(&self) -> Option<(&'static [Poly4d], u32)> {
-        let (_, w) = self.trajectory.read(4)?;
-        if w[4] == 0 || w[2] == 0 {
-            return None;
-        }
-        let p = (w[0] as u64 | (w[1] as u64) << 32) as usize as *const Poly4d;
-        // SAFETY: guaranteed by `start_trajectory`'s contract.
-        Some((
-            unsafe { core::slice::from_raw_parts(p, w[2] as usize) },
-            w[3],
-        ))
     }
 
     /// Callback decisions so far: pass-through, nmpc, level, off.
@@ -331,27 +293,15 @@ impl<B: AsMut<[f32]> + AsRef<[f32]>> Task<B> {
             self.engaged = true;
         }
         // References, then prepare, before the newest measurement.
-        match g.trajectory() {
-            Some((pieces, start)) => {
-                let t = m.stamp.wrapping_sub(start) as f32 * 1e-3;
-                let tr = Piecewise {
-                    pieces,
-                    t_start_s: 0.0,
-                };
-                self.ctrl.set_references(t, &tr);
-            }
-            None => {
-                let e = Extrapolated {
-                    t0_s: 0.0,
-                    pos: m.pos,
-                    vel: m.vel,
-                    acc: m.acc,
-                    yaw_rad: m.yaw_rad,
-                    horizon_s: self.ctrl.dt_s() * self.ctrl.horizon() as f32,
-                };
-                self.ctrl.set_references(0.0, &e);
-            }
-        }
+        let e = Extrapolated {
+            t0_s: 0.0,
+            pos: m.pos,
+            vel: m.vel,
+            acc: m.acc,
+            yaw_rad: m.yaw_rad,
+            horizon_s: self.ctrl.dt_s() * self.ctrl.horizon() as f32,
+        };
+        self.ctrl.set_references(0.0, &e);
         let prep = self.ctrl.prepare();
         // The freshest state for the feedback (the stabilizer ran meanwhile).
         let m2 = g.latest_state(8).filter(|n| n.engaged).unwrap_or(m);
@@ -530,7 +480,7 @@ mod tests {
 
     /// The whole glue in closed loop at the firmware's rates: callback at 1 kHz, NMPC at 50 Hz,
     /// an ideal rate loop, the f32 plant. From (0, 0, 0.5) m to the setpoint (0.3, -0.2, 1.0) m.
-    fn fly_to_setpoint(traj: Option<&[Poly4d]>) -> (f32, Stats, [f32; 10]) {
+    fn fly_to_setpoint() -> (f32, Stats, [f32; 10]) {
         let g = Glue::new(Limits::default(), HOVER);
         let mut t = task();
         let mut plant = RatePlantF32::new(
@@ -545,13 +495,6 @@ mod tests {
         for step in 0..6000u32 {
             let st = firmware_state(&plant.state());
             let (out, d) = callback(&g, &sp, &st, step);
-            if let (0, Some(p)) = (step, traj) {
-                // SAFETY: the pieces outlive the loop.
-                assert_eq!(
-                    unsafe { g.start_trajectory(p.as_ptr(), p.len() as u32) },
-                    status::OK
-                );
-            }
             let u = match d {
                 Decision::Rates(_) => ideal_rate_loop(&out),
                 Decision::Off => [0.0, 0.0, 0.0, 0.0],
@@ -576,35 +519,9 @@ mod tests {
 
     #[test]
     fn closed_loop_through_the_glue_reaches_the_setpoint() {
-        let (err, stats, _) = fly_to_setpoint(None);
+        let (err, stats, _) = fly_to_setpoint();
         assert_eq!(stats.failures, 0);
         assert!(err < 0.02, "position error after 3 s: {err} m");
-    }
-
-    #[test]
-    fn closed_loop_follows_an_uploaded_trajectory() {
-        // One piece: hold (0.3, -0.2, 1.0) for 10 s (a constant polynomial), then hold.
-        let mut p = Poly4d::default();
-        p.p[0][0] = 0.3;
-        p.p[1][0] = -0.2;
-        p.p[2][0] = 1.0;
-        p.duration = 10.0;
-        let pieces = [p];
-        let (err, stats, _) = fly_to_setpoint(Some(&pieces));
-        assert_eq!(stats.failures, 0);
-        assert!(err < 0.02, "position error after 3 s: {err} m");
-    }
-
-    #[test]
-    fn trajectory_arguments_are_checked() {
-        let g = Glue::new(Limits::default(), HOVER);
-        // SAFETY: null is rejected before use.
-        assert_eq!(
-            unsafe { g.start_trajectory(core::ptr::null(), 3) },
-            status::ERR_ARGS
-        );
-        g.stop_trajectory();
-        assert!(g.trajectory().is_none());
     }
 
     #[test]

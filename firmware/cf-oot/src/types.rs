@@ -240,10 +240,6 @@ impl Default for Control {
     }
 }
 
-/// `struct poly4d` (pptraj.h): `float p[4][8]` (x, y, z, yaw; ascending powers of local time),
-/// `float duration`. The same layout as [`nanompc_onboard::reference::Poly4d`].
-pub type Poly4d = nanompc_onboard::reference::Poly4d;
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -260,7 +256,6 @@ mod tests {
         assert_eq!(size_of::<Setpoint>(), 128);
         assert_eq!(size_of::<State>(), 80);
         assert_eq!(size_of::<SensorData>(), 56);
-        assert_eq!(size_of::<Poly4d>(), 132);
         assert_eq!(align_of::<SensorData>(), 8);
         assert_eq!(align_of::<Control>(), 4);
     }
@@ -318,11 +313,5 @@ mod tests {
         assert_eq!(offset_of!(SensorData, mag), 24);
         assert_eq!(offset_of!(SensorData, baro), 36);
         assert_eq!(offset_of!(SensorData, interrupt_timestamp), 48);
-    }
-
-    #[test]
-    fn poly4d_layout() {
-        assert_eq!(offset_of!(Poly4d, p), 0);
-        assert_eq!(offset_of!(Poly4d, duration), 128);
     }
 }
