@@ -21,7 +21,7 @@ use crate::constraints::{NoConstraints, PathConstraints, linearize_row};
 use crate::integrator::Integrator;
 use crate::linalg::packed_len;
 use crate::model::Model;
-use crate::ocp::Ocp;
+use crate::ocp::{LsqCost, Ocp};
 use crate::qp::{
     DenseKkt, IpmSettings, IpmVectors, KktSystem, QpStatus, SoftRows, ipm_vectors_len,
     soft_rows_len, solve_ipm,
@@ -446,6 +446,19 @@ where
     u0: [T; NU],
 }
 
+/// The stage weights `Q`, `S`, `R` scaled by the interval `dt` (the stage terms of the cost are).
+#[allow(clippy::type_complexity)]
+fn stage_weights_dt<T: Real, const NX: usize, const NU: usize>(
+    cost: &LsqCost<T, NX, NU>,
+    dt: T,
+) -> ([[T; NX]; NX], [[T; NX]; NU], [[T; NU]; NU]) {
+    let (mut q, mut s, mut r) = (cost.q, cost.s, cost.r);
+    q.iter_mut().flatten().for_each(|v| *v *= dt);
+    s.iter_mut().flatten().for_each(|v| *v *= dt);
+    r.iter_mut().flatten().for_each(|v| *v *= dt);
+    (q, s, r)
+}
+
 impl<T, M, I, B, const NX: usize, const NU: usize> RtiSolver<T, M, I, B, NX, NU>
 where
     T: Real,
@@ -535,12 +548,7 @@ where
             }
         }
         let dt = ocp.dt();
-        let mut q_dt = ocp.cost.q;
-        let mut s_dt = ocp.cost.s;
-        let mut r_dt = ocp.cost.r;
-        q_dt.iter_mut().flatten().for_each(|v| *v *= dt);
-        s_dt.iter_mut().flatten().for_each(|v| *v *= dt);
-        r_dt.iter_mut().flatten().for_each(|v| *v *= dt);
+        let (q_dt, s_dt, r_dt) = stage_weights_dt(&ocp.cost, dt);
         buf.as_mut().iter_mut().for_each(|v| *v = T::ZERO);
         let u_safe = model.safe_input(&param);
         let mut s = Self {
@@ -607,6 +615,33 @@ where
     pub fn set_param(&mut self, p: M::Param) {
         self.param = p;
         self.prepared = false;
+    }
+
+    /// Replaces the cost weights (checked as [`LsqCost::validate`] does; on an error nothing
+    /// changes). They take effect at the next [`Self::prepare`], which must come before the next
+    /// feedback; the iterate is kept.
+    pub fn set_cost(&mut self, cost: LsqCost<T, NX, NU>) -> Result<(), Error> {
+        cost.validate()?;
+        (self.q_dt, self.s_dt, self.r_dt) = stage_weights_dt(&cost, self.dt);
+        self.ocp.cost = cost;
+        self.prepared = false;
+        Ok(())
+    }
+
+    /// Replaces the input bounds (`u_min < u_max` in every component, no NaN; on an error nothing
+    /// changes). They take effect at the next [`Self::prepare`], which must come before the next
+    /// feedback; an iterate outside the new bounds is brought inside by the next QP.
+    pub fn set_input_bounds(&mut self, u_min: [T; NU], u_max: [T; NU]) -> Result<(), Error> {
+        let ocp = Ocp {
+            u_min,
+            u_max,
+            ..self.ocp
+        };
+        ocp.validate()?;
+        self.ocp = ocp;
+        self.warm_set = WarmSet::default();
+        self.prepared = false;
+        Ok(())
     }
 
     /// The model.

@@ -2,6 +2,9 @@
 //! analytic solutions and an independent optimality test, the two QP paths against each other,
 //! and infeasible constraint sets.
 
+mod common;
+use common::Di;
+
 use nanompc_ocp::active_set::{Rows, WarmSet, active_set_len, solve_soft_active_set};
 use nanompc_ocp::constraints::{PathConstraints, linearize_row};
 use nanompc_ocp::linalg::cholesky_packed;
@@ -12,8 +15,7 @@ use nanompc_ocp::qp::{
     solve_ipm,
 };
 use nanompc_ocp::{
-    Erk, LsqCost, Model, Ocp, QpMethod, RtiSolver, Scalar, SolverSettings, Status,
-    buffer_len_constrained,
+    Erk, LsqCost, Ocp, QpMethod, RtiSolver, Scalar, SolverSettings, Status, buffer_len_constrained,
 };
 
 struct Rng(u64);
@@ -174,19 +176,6 @@ fn random_soft_qps_are_optimal() {
             let v = c[r] + (0..n).map(|i| gm[r * n + i] * z[i]).sum::<f64>();
             assert!((sig[r] - v.max(0.0)).abs() < 1e-6, "trial {trial} row {r}");
         }
-    }
-}
-
-/// A double integrator `[p, v]`, `u = [a]`.
-struct Di;
-impl Model<f64, 2, 1> for Di {
-    type Param = ();
-    fn dynamics<S: Scalar<f64>>(&self, x: &[S; 2], u: &[S; 1], _: &(), dx: &mut [S; 2]) {
-        dx[0] = x[1];
-        dx[1] = u[0];
-    }
-    fn safe_input(&self, _: &()) -> [f64; 1] {
-        [0.0]
     }
 }
 

@@ -20,6 +20,7 @@ pub struct OnboardNmpc<B: AsMut<[f32]> + AsRef<[f32]>> {
     solver: RtiF32<B>,
     hover_n: f32,
     dt_s: f32,
+    rk_steps: usize,
     initialized: bool,
 }
 
@@ -31,18 +32,7 @@ impl<B: AsMut<[f32]> + AsRef<[f32]>> OnboardNmpc<B> {
 
     /// Builds the controller for `cfg` over `buf` (at least [`Self::buffer_len`]`(cfg.horizon)`).
     pub fn new(cfg: &OnboardConfig, buf: B) -> Result<Self, Error> {
-        let mut w_x = [0.0; NX];
-        let mut w_u = [0.0; NU];
-        w_x.copy_from_slice(&cfg.w_stage[..NX]);
-        w_u.copy_from_slice(&cfg.w_stage[NX..]);
-        let r = cfg.rate_max_rad_s;
-        let ocp = Ocp {
-            n: cfg.horizon,
-            tf: cfg.tf_s,
-            cost: LsqCost::diagonal(w_x, w_u, cfg.w_terminal),
-            u_min: [cfg.thrust_min_n, -r, -r, -r],
-            u_max: [cfg.thrust_max_n, r, r, r],
-        };
+        let ocp = ocp_of(cfg);
         let settings = SolverSettings {
             qp: IpmSettings {
                 tol: cfg.qp_tol,
@@ -58,17 +48,44 @@ impl<B: AsMut<[f32]> + AsRef<[f32]>> OnboardNmpc<B> {
         let integrator = RateErk::with_stages(4, cfg.rk_steps).ok_or(Error::InvalidSettings(
             "integrator: rk_steps must be at least 1",
         ))?;
-        let param = RateParams {
-            mass_kg: cfg.mass_kg,
-            gravity_m_s2: cfg.gravity_m_s2,
-        };
-        let solver = RtiSolver::new(RateModel, integrator, param, ocp, settings, buf)?;
+        let solver = RtiSolver::new(RateModel, integrator, params_of(cfg)?, ocp, settings, buf)?;
         Ok(Self {
             solver,
             hover_n: cfg.hover_thrust_n(),
             dt_s: cfg.dt_s(),
+            rk_steps: cfg.rk_steps,
             initialized: false,
         })
+    }
+
+    /// Changes the weights (`w_stage`, `w_terminal`), the input bounds (`thrust_min_n`,
+    /// `thrust_max_n`, `rate_max_rad_s`) and the mass of a running controller to `cfg`'s: checked
+    /// as [`Self::new`] checks them, and on an error nothing changes. Everything else in `cfg`
+    /// (horizon, integrator, QP settings, gravity) must be what the controller was built with.
+    /// The iterate is kept; the change takes effect at the next [`Self::prepare`].
+    pub fn retune(&mut self, cfg: &OnboardConfig) -> Result<(), Error> {
+        let s = self.solver.settings();
+        let fixed = cfg.horizon == self.solver.horizon()
+            && cfg.tf_s == self.solver.ocp().tf
+            && cfg.gravity_m_s2 == self.solver.param().gravity_m_s2
+            && cfg.qp_tol == s.qp.tol
+            && cfg.qp_max_iter == s.qp.max_iter
+            && cfg.qp_method == s.qp_method
+            && cfg.rk_steps == self.rk_steps;
+        if !fixed {
+            return Err(Error::InvalidSettings(
+                "retune: only the weights, the input bounds and the mass change at run time",
+            ));
+        }
+        let ocp = ocp_of(cfg);
+        ocp.validate()?;
+        let param = params_of(cfg)?;
+        // Both checked: neither can fail now.
+        self.solver.set_cost(ocp.cost)?;
+        self.solver.set_input_bounds(ocp.u_min, ocp.u_max)?;
+        self.solver.set_param(param);
+        self.hover_n = cfg.hover_thrust_n();
+        Ok(())
     }
 
     /// The shooting interval in s.
@@ -149,5 +166,118 @@ impl<B: AsMut<[f32]> + AsRef<[f32]>> OnboardNmpc<B> {
     /// The input to apply, `[T (N), wx, wy, wz (rad/s)]`; hover after an error.
     pub fn command(&self) -> [f32; NU] {
         self.solver.command()
+    }
+}
+
+/// The problem `cfg` defines: its horizon, diagonal weights and input bounds.
+fn ocp_of(cfg: &OnboardConfig) -> Ocp<f32, NX, NU> {
+    let mut w_x = [0.0; NX];
+    let mut w_u = [0.0; NU];
+    w_x.copy_from_slice(&cfg.w_stage[..NX]);
+    w_u.copy_from_slice(&cfg.w_stage[NX..]);
+    let r = cfg.rate_max_rad_s;
+    Ocp {
+        n: cfg.horizon,
+        tf: cfg.tf_s,
+        cost: LsqCost::diagonal(w_x, w_u, cfg.w_terminal),
+        u_min: [cfg.thrust_min_n, -r, -r, -r],
+        u_max: [cfg.thrust_max_n, r, r, r],
+    }
+}
+
+/// The rate model's parameters; the mass must be positive and finite.
+fn params_of(cfg: &OnboardConfig) -> Result<RateParams<f32>, Error> {
+    if !(cfg.mass_kg > 0.0 && cfg.mass_kg.is_finite()) {
+        return Err(Error::InvalidSettings("mass: must be positive and finite"));
+    }
+    Ok(RateParams {
+        mass_kg: cfg.mass_kg,
+        gravity_m_s2: cfg.gravity_m_s2,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::closed_loop::{LoopResult, NoProbe, Scenario, run};
+
+    extern crate std;
+    use std::vec;
+    use std::vec::Vec;
+
+    fn build(cfg: &OnboardConfig) -> OnboardNmpc<Vec<f32>> {
+        OnboardNmpc::new(
+            cfg,
+            vec![0.0; OnboardNmpc::<Vec<f32>>::buffer_len(cfg.horizon)],
+        )
+        .unwrap()
+    }
+
+    fn fly(ctrl: &mut OnboardNmpc<Vec<f32>>, cfg: &OnboardConfig) -> LoopResult {
+        run(ctrl, cfg, Scenario::Hover, 60, &mut NoProbe, 0, |_, _| {})
+    }
+
+    /// A heavier craft (33 g, e.g. with a deck), other weights, tighter bounds.
+    fn retuned() -> OnboardConfig {
+        let mut c = OnboardConfig::crazyflie(10);
+        c.mass_kg = 0.033;
+        c.w_stage[0] = 50.0;
+        c.w_stage[2] = 200.0;
+        c.w_stage[10] = 2.0;
+        c.w_terminal[2] = 300.0;
+        c.thrust_max_n = 0.45;
+        c.rate_max_rad_s = 6.0;
+        c
+    }
+
+    #[test]
+    fn retuned_controller_flies_as_one_built_with_the_values() {
+        let new = retuned();
+        let mut a = build(&OnboardConfig::crazyflie(10));
+        a.retune(&new).unwrap();
+        assert!((a.hover_thrust_n() - 0.033 * 9.81).abs() < 1e-6);
+        let ra = fly(&mut a, &new);
+        let rb = fly(&mut build(&new), &new);
+        assert_eq!(ra, rb);
+        assert_eq!(ra.failures, 0);
+        assert!(ra.final_err_m < 1e-4, "{ra:?}");
+        // The same weights with the 27 g model leave the 33 g craft below its setpoint: the
+        // mass was applied.
+        let mut light = new;
+        light.mass_kg = 0.027;
+        let stale = fly(&mut build(&light), &new);
+        assert!(stale.final_err_m > 0.03, "{stale:?}");
+    }
+
+    #[test]
+    fn retune_refuses_what_cannot_change_and_bad_values() {
+        let base = OnboardConfig::crazyflie(10);
+        let mut a = build(&base);
+        let mut bad = Vec::new();
+        for f in [
+            |c: &mut OnboardConfig| c.horizon = 20,
+            |c: &mut OnboardConfig| c.tf_s = 2.0,
+            |c: &mut OnboardConfig| c.rk_steps = 2,
+            |c: &mut OnboardConfig| c.qp_max_iter = 10,
+            |c: &mut OnboardConfig| c.gravity_m_s2 = 9.8,
+            |c: &mut OnboardConfig| c.mass_kg = 0.0,
+            |c: &mut OnboardConfig| c.mass_kg = f32::NAN,
+            |c: &mut OnboardConfig| c.w_stage[11] = 0.0,
+            |c: &mut OnboardConfig| c.w_terminal[0] = -1.0,
+            |c: &mut OnboardConfig| c.thrust_max_n = c.thrust_min_n,
+            |c: &mut OnboardConfig| c.rate_max_rad_s = f32::NAN,
+        ] {
+            let mut c = base;
+            f(&mut c);
+            bad.push(c);
+        }
+        for c in &bad {
+            assert!(
+                matches!(a.retune(c), Err(Error::InvalidSettings(_))),
+                "{c:?}"
+            );
+        }
+        // Nothing changed: the run is the unchanged controller's.
+        assert_eq!(fly(&mut a, &base), fly(&mut build(&base), &base));
     }
 }
