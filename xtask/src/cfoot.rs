@@ -163,7 +163,12 @@ pub fn measure(root: &Path, cargo: &str) -> Result<Measured, String> {
     for k in &keep {
         ld.arg("-u").arg(k);
     }
-    for stub in ["controllerPid", "controllerPidInit", "assertFail"] {
+    for stub in [
+        "controllerPid",
+        "controllerPidInit",
+        "assertFail",
+        "usecTimestamp",
+    ] {
         ld.arg(format!("--defsym={stub}=0x08000001"));
     }
     ld.arg(&obj).arg("-o").arg(&probe);

@@ -65,6 +65,16 @@ pub enum Decision {
 }
 
 impl Decision {
+    /// Its number in the log (`mode`): 0 pass-through, 1 NMPC, 2 level, 3 off.
+    pub fn index(&self) -> usize {
+        match self {
+            Decision::PassThrough => 0,
+            Decision::Rates(_) => 1,
+            Decision::Level { .. } => 2,
+            Decision::Off => 3,
+        }
+    }
+
     /// A short name for logs and statistics.
     pub fn name(&self) -> &'static str {
         match self {

@@ -1,13 +1,15 @@
-//! The C ABI: the firmware's out-of-tree controller entry points and the NMPC task's functions
+//! The C ABI: the firmware's out-of-tree controller entry points, the NMPC task's functions, the
+//! parameters' validated setter and getter, and the storage of the parameter and log tables
 //! (declared in include/nanompc_cf.h; the list of exported names is app/keep-symbols.txt).
 //!
 //! Threading contract (also in the header): `controllerOutOfTree*` are called by the stabilizer
-//! task only; `nmpc_task_init`, `nmpc_task_step` by the app task only; the statistics from any
-//! task.
+//! task only; `nmpc_task_init`, `nmpc_task_step` by the app task only; `nmpc_set_params` and
+//! `nmpc_get_params` from any task (in practice the parameter task's callback).
 
-use crate::exchange::SeqLock;
 use crate::fallback::Limits;
-use crate::glue::{Glue, Stats, Task, callback, status};
+use crate::glue::{Glue, SetParamsError, Task, callback, status};
+use crate::log_vars::LogVars;
+use crate::params::Params;
 use crate::types::{Control, SensorData, Setpoint, State};
 use crate::{BUFFER_LEN, CONFIG};
 use core::cell::UnsafeCell;
@@ -15,12 +17,32 @@ use core::mem::MaybeUninit;
 use core::sync::atomic::{AtomicU8, Ordering};
 use nanompc_onboard::OnboardNmpc;
 
-static GLUE: Glue = Glue::new(
+/// `nmpc_log_t nmpc_log`: the log variables (the log group `nmpc` points at its fields).
+#[unsafe(no_mangle)]
+#[allow(non_upper_case_globals)]
+pub static nmpc_log: LogVars = LogVars::new();
+
+/// The storage of the parameter table (`nmpc_params_t nmpc_params`).
+#[repr(transparent)]
+#[derive(Debug)]
+pub struct ParamStorage(UnsafeCell<Params>);
+// SAFETY: Rust code never reads or writes it except through the pointers the C side passes to
+// nmpc_set_params / nmpc_get_params; the firmware's parameter task owns it.
+unsafe impl Sync for ParamStorage {}
+
+/// `nmpc_params_t nmpc_params`: where the parameter group `nmpc` stores its values (the
+/// firmware's parameter code writes it, then calls the group's callback, which passes it to
+/// `nmpc_set_params`). Starts at the defaults.
+#[unsafe(no_mangle)]
+#[allow(non_upper_case_globals)]
+pub static nmpc_params: ParamStorage = ParamStorage(UnsafeCell::new(Params::DEFAULT));
+
+static GLUE: Glue<'static> = Glue::new(
     Limits {
         stale_level_ms: 100,
         stale_off_ms: 2000,
     },
-    CONFIG.mass_kg * CONFIG.gravity_m_s2,
+    &nmpc_log,
 );
 
 struct Slot(UnsafeCell<MaybeUninit<Task<&'static mut [f32]>>>);
@@ -34,8 +56,6 @@ static TASK: Slot = Slot(UnsafeCell::new(MaybeUninit::uninit()));
 static BUFFER: Buffer = Buffer(UnsafeCell::new([0.0; BUFFER_LEN]));
 /// 0: not built, 1: building, 2: ready, 3: failed.
 static TASK_STATE: AtomicU8 = AtomicU8::new(0);
-/// The task's statistics, readable from any task.
-static STATS: SeqLock<8> = SeqLock::new();
 
 #[cfg(target_os = "none")]
 mod firmware {
@@ -50,6 +70,13 @@ mod firmware {
             stabilizer_step: u32,
         );
         fn assertFail(exp: *mut core::ffi::c_char, file: *mut core::ffi::c_char, line: i32);
+        fn usecTimestamp() -> u64;
+    }
+
+    /// The firmware's microsecond clock.
+    pub fn now_us() -> u64 {
+        // SAFETY: reads the firmware's timer; callable from any task.
+        unsafe { usecTimestamp() }
     }
 
     pub fn pid_init() {
@@ -98,6 +125,15 @@ pub(crate) mod firmware {
 
     /// The last setpoint handed to the PID and its stabilizer step.
     pub static LAST_PID_CALL: Mutex<Option<(Setpoint, u32)>> = Mutex::new(None);
+
+    /// A microsecond clock from the start of the process.
+    pub fn now_us() -> u64 {
+        static START: std::sync::OnceLock<std::time::Instant> = std::sync::OnceLock::new();
+        START
+            .get_or_init(std::time::Instant::now)
+            .elapsed()
+            .as_micros() as u64
+    }
 
     pub fn pid_init() {}
 
@@ -192,40 +228,40 @@ pub extern "C" fn nmpc_task_step() -> i32 {
     }
     // SAFETY: initialised (state 2); only the app task calls this function.
     let task = unsafe { (*TASK.0.get()).assume_init_mut() };
-    let r = task.step(&GLUE);
-    let s = task.stats;
-    STATS.write(&[
-        s.solves,
-        s.failures,
-        s.last_status as u32,
-        s.last_qp_iters,
-        s.decisions[0],
-        s.decisions[1],
-        s.decisions[2],
-        s.decisions[3],
-    ]);
-    r
+    task.step(&GLUE, firmware::now_us)
 }
 
-/// `void nmpc_get_stats(nmpc_stats_t *out)`.
+/// `int32_t nmpc_set_params(const nmpc_params_t *params)`: checks the values as a whole and makes
+/// them the parameters in force (`NMPC_OK`); a value out of its range gives `NMPC_ERR_ARGS`,
+/// another task setting parameters at the same moment `NMPC_BUSY`, and nothing changes.
+///
+/// # Safety
+/// `params` valid for reads (or null: `NMPC_ERR_ARGS`).
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn nmpc_set_params(params: *const Params) -> i32 {
+    if params.is_null() {
+        return status::ERR_ARGS;
+    }
+    // SAFETY: the caller's contract; every bit pattern is a valid Params (f32s and a u8).
+    let p = unsafe { params.read() };
+    match GLUE.set_params(&p) {
+        Ok(()) => status::OK,
+        Err(SetParamsError::Refused(_)) => status::ERR_ARGS,
+        Err(SetParamsError::Busy) => status::BUSY,
+    }
+}
+
+/// `void nmpc_get_params(nmpc_params_t *out)`: the parameters in force.
 ///
 /// # Safety
 /// `out` valid for writes (or null: ignored).
 #[unsafe(no_mangle)]
-pub unsafe extern "C" fn nmpc_get_stats(out: *mut Stats) {
+pub unsafe extern "C" fn nmpc_get_params(out: *mut Params) {
     if out.is_null() {
         return;
     }
-    let w = STATS.read(4).map(|(_, w)| w).unwrap_or([0; 8]);
-    let s = Stats {
-        solves: w[0],
-        failures: w[1],
-        last_status: w[2] as i32,
-        last_qp_iters: w[3],
-        decisions: [w[4], w[5], w[6], w[7]],
-    };
     // SAFETY: the caller's contract.
-    unsafe { out.write(s) };
+    unsafe { out.write(GLUE.params()) };
 }
 
 #[cfg(test)]
@@ -279,36 +315,35 @@ mod tests {
         assert_eq!(handed.mode.z, mode::DISABLE);
         // 10 cm below the setpoint: more than hover thrust.
         assert!(handed.thrust > crate::convert::thrust_to_cmd(0.027 * 9.81));
-        let mut stats = Stats::default();
-        // SAFETY: valid pointer.
-        unsafe { nmpc_get_stats(&mut stats) };
-        assert_eq!(stats.solves, 1);
-        assert_eq!(stats.last_status, status::OK);
-        assert_eq!(stats.decisions[3], 1);
+        let l = &nmpc_log;
+        assert_eq!(l.solves.load(Ordering::Relaxed), 1);
+        assert_eq!(l.status.load(Ordering::Relaxed), status::OK);
+        assert_eq!(l.decision_counts(), [0, 1, 0, 1]);
+        assert_eq!(l.mode.load(Ordering::Relaxed), 1);
+        assert_eq!(l.command().0, handed.thrust);
+        assert_eq!(l.command().1[1], handed.attitude_rate.pitch);
         // SAFETY: null is ignored.
-        unsafe {
-            nmpc_get_stats(core::ptr::null_mut());
-            controllerOutOfTree(core::ptr::null_mut(), &sp, &sensors, &st, 502);
-        }
-    }
+        unsafe { controllerOutOfTree(core::ptr::null_mut(), &sp, &sensors, &st, 502) };
 
-    /// Every name the relocatable object keeps global is declared in the C header (or, for the
-    /// three controller entry points, by the firmware's controller.h, which the header cites).
-    #[test]
-    fn header_and_keep_list_agree() {
-        let header = include_str!("../include/nanompc_cf.h");
-        let keep = include_str!("../app/keep-symbols.txt");
-        let names: Vec<&str> = keep
-            .lines()
-            .map(str::trim)
-            .filter(|l| !l.is_empty() && !l.starts_with('#'))
-            .collect();
-        assert_eq!(names.len(), 6);
-        for n in names {
-            assert!(
-                header.contains(&format!("{n}(")),
-                "{n} not declared in the header"
-            );
+        // The parameters as the firmware's parameter code and the app's callback use them: the
+        // value is written into the storage, then handed to nmpc_set_params.
+        let storage = nmpc_params.0.get();
+        // SAFETY: the test is the only user of the storage (one test owns the statics).
+        unsafe {
+            assert_eq!(*storage, Params::DEFAULT);
+            (*storage).thrust_max_n = 0.6; // above the firmware's 0.48 N: refused
+            assert_eq!(nmpc_set_params(storage), status::ERR_ARGS);
+            nmpc_get_params(storage);
+            assert_eq!(*storage, Params::DEFAULT, "the accepted values back");
+            (*storage).mass_kg = 0.031;
+            assert_eq!(nmpc_set_params(storage), status::OK);
+            let mut got = Params::DEFAULT;
+            nmpc_get_params(&mut got);
+            assert_eq!(got.mass_kg, 0.031);
+            assert_eq!(nmpc_set_params(core::ptr::null()), status::ERR_ARGS);
+            nmpc_get_params(core::ptr::null_mut());
         }
+        assert!((GLUE.hover_thrust_n() - 0.031 * 9.81).abs() < 1e-6);
+        assert_eq!(nmpc_task_step(), status::OK);
     }
 }

@@ -4,6 +4,9 @@
 //!   the estimator's state and the setpoint's reference, reads the newest solution, decides
 //!   ([`crate::fallback`]) and builds the setpoint for the firmware's PID controller; no solver
 //!   work.
+//! - [`Glue::set_params`] runs in the firmware's parameter task when a parameter changes: it
+//!   checks the whole set ([`crate::params`]) and publishes it; the app task applies it before its
+//!   next step, the callback reads `enable` and the hover thrust at once.
 //! - [`Task::step`] runs in the app task at the NMPC's rate: it reads the state, writes the stage
 //!   references (the setpoint extrapolated over the horizon), runs `prepare`, reads the newest
 //!   state again, runs `feedback` and publishes `[T, w]` stamped with the state's time.
@@ -11,8 +14,10 @@
 use crate::convert::{is_position_setpoint, level_setpoint, rad, rate_setpoint, state_to_x0};
 use crate::exchange::{Reader, SeqLock, Words};
 use crate::fallback::{Decision, Limits, Solution, decide};
+use crate::log_vars::LogVars;
+use crate::params::{PARAM_WORDS, Params, Refused};
 use crate::types::{Setpoint, State, mode};
-use core::sync::atomic::{AtomicU32, Ordering};
+use core::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use nanompc_onboard::OnboardNmpc;
 use nanompc_onboard::reference::Extrapolated;
 
@@ -145,31 +150,61 @@ fn decode_solution(w: &[u32; SOLUTION_WORDS]) -> Solution {
     }
 }
 
-/// Everything shared between the stabilizer and the app task (a `static` in the firmware).
+/// Everything shared between the stabilizer, the app task and the parameter task (a `static` in
+/// the firmware).
 #[derive(Debug)]
-pub struct Glue {
+pub struct Glue<'a> {
     state: SeqLock<STATE_WORDS>,
     solution: SeqLock<SOLUTION_WORDS>,
     /// The callback's own copy of the last solution it could read.
     cached: SeqLock<SOLUTION_WORDS>,
-    /// Callback decisions by kind: pass-through, nmpc, level, off.
-    decisions: [AtomicU32; 4],
+    /// The accepted parameters (sequence 0: none set, the defaults hold).
+    params: SeqLock<PARAM_WORDS>,
+    /// Held by the one [`Self::set_params`] writing `params`.
+    params_writer: AtomicBool,
+    /// `enable` of the accepted parameters.
+    enabled: AtomicBool,
+    /// Hover thrust `m g` of the accepted parameters, `f32` bits.
+    hover_thrust: AtomicU32,
+    /// The callback's view of `enabled` at its previous call.
+    was_enabled: AtomicBool,
+    /// A hand-over from the PID (`enable` 0 -> 1) waiting for the NMPC's first solution.
+    handover: AtomicBool,
+    /// The stabilizer step at which the hand-over began.
+    handover_since: AtomicU32,
     /// The limits the callback applies.
     pub limits: Limits,
-    /// Hover thrust in N for the level fallback.
-    pub hover_thrust_n: f32,
+    /// The log variables.
+    pub log: &'a LogVars,
 }
 
-impl Glue {
-    /// Nothing published yet.
-    pub const fn new(limits: Limits, hover_thrust_n: f32) -> Self {
+/// Why [`Glue::set_params`] did not take a set of values.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SetParamsError {
+    /// A value out of its range.
+    Refused(Refused),
+    /// Another task was setting parameters at the same moment.
+    Busy,
+}
+
+impl<'a> Glue<'a> {
+    /// Nothing published yet; the default parameters ([`Params::DEFAULT`]).
+    pub const fn new(limits: Limits, log: &'a LogVars) -> Self {
         Self {
             state: SeqLock::new(),
             solution: SeqLock::new(),
             cached: SeqLock::new(),
-            decisions: [const { AtomicU32::new(0) }; 4],
+            params: SeqLock::new(),
+            params_writer: AtomicBool::new(false),
+            enabled: AtomicBool::new(Params::DEFAULT.enable == 1),
+            hover_thrust: AtomicU32::new(
+                (Params::DEFAULT.mass_kg * crate::CONFIG.gravity_m_s2).to_bits(),
+            ),
+            was_enabled: AtomicBool::new(Params::DEFAULT.enable == 1),
+            handover: AtomicBool::new(false),
+            handover_since: AtomicU32::new(0),
             limits,
-            hover_thrust_n,
+            log,
         }
     }
 
@@ -189,16 +224,87 @@ impl Glue {
         self.solution.read(4).map(|(_, w)| decode_solution(&w))
     }
 
+    /// Checks `p` as a whole and, if it passes, makes it the parameters: `enable` and the hover
+    /// thrust of the fallback at once, the weights, bounds and mass at the app task's next step.
+    /// On an error nothing changes. Any task; one at a time (a second one at the same moment
+    /// gets [`SetParamsError::Busy`]).
+    pub fn set_params(&self, p: &Params) -> Result<(), SetParamsError> {
+        p.check().map_err(SetParamsError::Refused)?;
+        if self
+            .params_writer
+            .compare_exchange(false, true, Ordering::Acquire, Ordering::Relaxed)
+            .is_err()
+        {
+            return Err(SetParamsError::Busy);
+        }
+        self.params.write(&p.to_words());
+        self.hover_thrust
+            .store(p.hover_thrust_n().to_bits(), Ordering::Relaxed);
+        self.enabled.store(p.enable == 1, Ordering::Release);
+        self.params_writer.store(false, Ordering::Release);
+        Ok(())
+    }
+
+    /// The parameters in force (the last accepted set).
+    pub fn params(&self) -> Params {
+        self.params_update().map_or(Params::DEFAULT, |(_, p)| p)
+    }
+
+    /// The last accepted set with its sequence number (`None` before the first one).
+    fn params_update(&self) -> Option<(u32, Params)> {
+        let (seq, w) = self.params.read(8)?;
+        (seq != 0).then(|| (seq, Params::from_words(&w)))
+    }
+
+    /// Hover thrust in N of the level fallback (`m g` of the parameters in force).
+    pub fn hover_thrust_n(&self) -> f32 {
+        f32::from_bits(self.hover_thrust.load(Ordering::Relaxed))
+    }
+
     /// Callback decisions so far: pass-through, nmpc, level, off.
     pub fn decision_counts(&self) -> [u32; 4] {
-        core::array::from_fn(|i| self.decisions[i].load(Ordering::Relaxed))
+        self.log.decision_counts()
+    }
+
+    /// The hand-over from the PID after `enable` went from 0 to 1: until the NMPC has solved
+    /// from a state of this engagement, the PID keeps flying the setpoint (at most
+    /// `stale_off_ms`, after which the usual fallbacks apply).
+    fn hand_over(
+        &self,
+        enabled: bool,
+        engaged: bool,
+        d: Decision,
+        sol: &Solution,
+        step: u32,
+    ) -> Decision {
+        if enabled && !self.was_enabled.load(Ordering::Relaxed) {
+            self.handover_since.store(step, Ordering::Relaxed);
+            self.handover.store(true, Ordering::Relaxed);
+        }
+        self.was_enabled.store(enabled, Ordering::Relaxed);
+        if !(engaged && self.handover.load(Ordering::Relaxed)) {
+            return d;
+        }
+        let since = self.handover_since.load(Ordering::Relaxed);
+        // The NMPC's first solution from a state of this engagement, or none within
+        // stale_off_ms: the hand-over is over.
+        let solved_since =
+            matches!(d, Decision::Rates(_)) && sol.stamp.wrapping_sub(since) < 1 << 31;
+        if solved_since || step.wrapping_sub(since) > self.limits.stale_off_ms {
+            self.handover.store(false, Ordering::Relaxed);
+            d
+        } else {
+            Decision::PassThrough
+        }
     }
 }
 
 /// The stabilizer's side, once per `controllerOutOfTree` call: returns the setpoint to hand to
-/// the PID controller and the decision taken.
+/// the PID controller and the decision taken. With `enable` 0 every setpoint goes to the PID.
 pub fn callback(g: &Glue, sp: &Setpoint, st: &State, step: u32) -> (Setpoint, Decision) {
-    let msg = StateMsg::new(sp, st, step);
+    let enabled = g.enabled.load(Ordering::Acquire);
+    let mut msg = StateMsg::new(sp, st, step);
+    msg.engaged &= enabled;
     g.state.write(&msg.encode());
     let sol = match g.solution.try_read() {
         Some((_, w)) => {
@@ -211,20 +317,21 @@ pub fn callback(g: &Glue, sp: &Setpoint, st: &State, step: u32) -> (Setpoint, De
             .map(|(_, w)| decode_solution(&w))
             .unwrap_or_default(),
     };
-    let d = decide(msg.engaged, &sol, step, g.hover_thrust_n, &g.limits);
-    let (k, out) = match d {
-        Decision::PassThrough => (0, *sp),
-        Decision::Rates(c) => (1, rate_setpoint(sp, &c)),
-        Decision::Level { thrust_cmd } => (2, level_setpoint(sp, thrust_cmd)),
-        Decision::Off => (3, level_setpoint(sp, 0.0)),
+    let d = decide(msg.engaged, &sol, step, g.hover_thrust_n(), &g.limits);
+    let d = g.hand_over(enabled, msg.engaged, d, &sol, step);
+    let out = match d {
+        Decision::PassThrough => *sp,
+        Decision::Rates(c) => rate_setpoint(sp, &c),
+        Decision::Level { thrust_cmd } => level_setpoint(sp, thrust_cmd),
+        Decision::Off => level_setpoint(sp, 0.0),
     };
-    let c = &g.decisions[k];
-    c.store(c.load(Ordering::Relaxed).wrapping_add(1), Ordering::Relaxed);
+    let r = &out.attitude_rate;
+    g.log
+        .record_command(&d, out.thrust, [r.roll, r.pitch, r.yaw]);
     (out, d)
 }
 
-/// Statistics of the app task (`nmpc_stats_t`).
-#[repr(C)]
+/// Statistics of the app task (also in the log variables).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Stats {
     /// Calls of `nmpc_task_step` that solved.
@@ -235,8 +342,8 @@ pub struct Stats {
     pub last_status: i32,
     /// Interior-point iterations of the last solve.
     pub last_qp_iters: u32,
-    /// Callback decisions: pass-through, nmpc, level, off.
-    pub decisions: [u32; 4],
+    /// Parameter sets applied to the controller.
+    pub retunes: u32,
 }
 
 /// The app task's state: the controller and what it remembers between periods.
@@ -246,6 +353,8 @@ pub struct Task<B: AsMut<[f32]> + AsRef<[f32]>> {
     engaged: bool,
     has_good: bool,
     good_stamp: u32,
+    /// Sequence number of the parameter set the controller has (0: the defaults).
+    params_seq: u32,
     /// Statistics.
     pub stats: Stats,
 }
@@ -258,6 +367,7 @@ impl<B: AsMut<[f32]> + AsRef<[f32]>> Task<B> {
             engaged: false,
             has_good: false,
             good_stamp: 0,
+            params_seq: 0,
             stats: Stats::default(),
         }
     }
@@ -267,15 +377,36 @@ impl<B: AsMut<[f32]> + AsRef<[f32]>> Task<B> {
         &self.ctrl
     }
 
-    /// One NMPC period; returns a [`status`] code.
-    pub fn step(&mut self, g: &Glue) -> i32 {
-        let r = self.step_inner(g);
+    /// One NMPC period; returns a [`status`] code. `now_us` is a microsecond clock (the
+    /// firmware's `usecTimestamp`) for the step's wall times in the log.
+    pub fn step(&mut self, g: &Glue, now_us: fn() -> u64) -> i32 {
+        let r = self.step_inner(g, now_us);
         self.stats.last_status = r;
-        self.stats.decisions = g.decision_counts();
+        let l = g.log;
+        l.status.store(r, Ordering::Relaxed);
+        l.solves.store(self.stats.solves, Ordering::Relaxed);
+        l.failures.store(self.stats.failures, Ordering::Relaxed);
+        l.qp_iters
+            .store(self.stats.last_qp_iters, Ordering::Relaxed);
         r
     }
 
-    fn step_inner(&mut self, g: &Glue) -> i32 {
+    /// Applies a newly accepted parameter set (before the references: they use the hover thrust).
+    fn apply_params(&mut self, g: &Glue) {
+        let Some((seq, p)) = g.params_update() else {
+            return;
+        };
+        if seq != self.params_seq {
+            // Checked by set_params: retune cannot refuse it; if it did, the old values stay.
+            if self.ctrl.retune(&p.config()).is_ok() {
+                self.stats.retunes += 1;
+            }
+            self.params_seq = seq;
+        }
+    }
+
+    fn step_inner(&mut self, g: &Glue, now_us: fn() -> u64) -> i32 {
+        self.apply_params(g);
         let Some(m) = g.latest_state(8) else {
             return if g.state.try_read().is_some_and(|(s, _)| s == 0) {
                 status::NO_STATE
@@ -287,6 +418,7 @@ impl<B: AsMut<[f32]> + AsRef<[f32]>> Task<B> {
             self.engaged = false;
             return status::IDLE;
         }
+        let t0 = now_us();
         if !self.engaged || !self.ctrl.is_initialized() {
             // Engaging: cold start from the measured state (BENCHMARK.md's first guess).
             self.ctrl.initialize(&m.x0);
@@ -305,10 +437,16 @@ impl<B: AsMut<[f32]> + AsRef<[f32]>> Task<B> {
         let prep = self.ctrl.prepare();
         // The freshest state for the feedback (the stabilizer ran meanwhile).
         let m2 = g.latest_state(8).filter(|n| n.engaged).unwrap_or(m);
+        let t1 = now_us();
         let fb = match prep {
             Ok(()) => self.ctrl.feedback(&m2.x0),
             Err(e) => Err(e),
         };
+        let t2 = now_us();
+        g.log.record_times(
+            t2.wrapping_sub(t0).min(u32::MAX as u64) as u32,
+            t2.wrapping_sub(t1).min(u32::MAX as u64) as u32,
+        );
         self.stats.solves += 1;
         let ok = fb.is_ok();
         if let Ok(info) = fb {
@@ -343,6 +481,34 @@ mod tests {
     use std::vec::Vec;
 
     const HOVER: f32 = 0.027 * 9.81;
+
+    std::thread_local! {
+        static NOW_US: core::cell::Cell<u64> = const { core::cell::Cell::new(0) };
+    }
+
+    /// A microsecond clock that advances by 7 us at every reading.
+    fn clock() -> u64 {
+        NOW_US.with(|c| {
+            c.set(c.get() + 7);
+            c.get()
+        })
+    }
+
+    /// Shared state for one test (its log variables live as long as the test process).
+    fn glue() -> Glue<'static> {
+        Glue::new(
+            Limits::default(),
+            std::boxed::Box::leak(std::boxed::Box::default()),
+        )
+    }
+
+    /// The state at rest at (0, 0, 1) m and the position setpoint there.
+    fn hovering_at_1m() -> (State, Setpoint) {
+        (
+            firmware_state(&[0.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+            position_setpoint([0.0, 0.0, 1.0]),
+        )
+    }
 
     fn task() -> Task<Vec<f32>> {
         let cfg = OnboardConfig::crazyflie(10);
@@ -409,21 +575,21 @@ mod tests {
 
     #[test]
     fn no_state_idle_then_solution() {
-        let g = Glue::new(Limits::default(), HOVER);
+        let g = glue();
         let mut t = task();
-        assert_eq!(t.step(&g), status::NO_STATE);
+        assert_eq!(t.step(&g, clock), status::NO_STATE);
         let st = firmware_state(&[0.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
         // Not a position setpoint: the PID flies it unchanged, the NMPC idles.
         let manual = Setpoint::default();
         let (out, d) = callback(&g, &manual, &st, 10);
         assert_eq!((out, d), (manual, Decision::PassThrough));
-        assert_eq!(t.step(&g), status::IDLE);
+        assert_eq!(t.step(&g, clock), status::IDLE);
         // A position setpoint before any solution: motors off, never a blind hover thrust.
         let sp = position_setpoint([0.0, 0.0, 1.0]);
         let (out, d) = callback(&g, &sp, &st, 11);
         assert_eq!(d, Decision::Off);
         assert_eq!(out.thrust, 0.0);
-        assert_eq!(t.step(&g), status::OK);
+        assert_eq!(t.step(&g, clock), status::OK);
         let (out, d) = callback(&g, &sp, &st, 12);
         assert!(matches!(d, Decision::Rates(_)), "{d:?}");
         // Hovering at the setpoint: hover thrust, no rates.
@@ -438,12 +604,11 @@ mod tests {
 
     #[test]
     fn stale_solution_levels_then_stops_the_motors() {
-        let g = Glue::new(Limits::default(), HOVER);
+        let g = glue();
         let mut t = task();
-        let st = firmware_state(&[0.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
-        let sp = position_setpoint([0.0, 0.0, 1.0]);
+        let (st, sp) = hovering_at_1m();
         callback(&g, &sp, &st, 1000);
-        assert_eq!(t.step(&g), status::OK);
+        assert_eq!(t.step(&g, clock), status::OK);
         // The app task stops (starved, crashed): after 100 ms level with hover thrust ...
         let (out, d) = callback(&g, &sp, &st, 1101);
         assert!(matches!(d, Decision::Level { .. }), "{d:?}");
@@ -457,42 +622,65 @@ mod tests {
 
     #[test]
     fn solver_error_falls_back() {
-        let g = Glue::new(Limits::default(), HOVER);
+        let g = glue();
         let mut t = task();
         let good = firmware_state(&[0.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
         let sp = position_setpoint([0.0, 0.0, 1.0]);
         callback(&g, &sp, &good, 100);
-        assert_eq!(t.step(&g), status::OK);
+        assert_eq!(t.step(&g, clock), status::OK);
         // A non-finite estimate: the solver refuses it.
         let mut bad = good;
         bad.position.x = f32::NAN;
         callback(&g, &sp, &bad, 120);
-        assert_eq!(t.step(&g), status::ERR_SOLVER);
+        assert_eq!(t.step(&g, clock), status::ERR_SOLVER);
         assert_eq!(t.stats.failures, 1);
         let (_, d) = callback(&g, &sp, &bad, 121);
         assert!(matches!(d, Decision::Level { .. }), "{d:?}");
         // Recovers on the next good estimate.
         callback(&g, &sp, &good, 140);
-        assert_eq!(t.step(&g), status::OK);
+        assert_eq!(t.step(&g, clock), status::OK);
         let (_, d) = callback(&g, &sp, &good, 141);
         assert!(matches!(d, Decision::Rates(_)));
     }
 
+    /// What a closed-loop flight did.
+    #[derive(Debug)]
+    struct Flight {
+        /// Largest position error after 3 s, m.
+        worst_late_m: f32,
+        /// Position error at the end, m.
+        final_m: f32,
+        stats: Stats,
+        /// Largest thrust command and body-rate setpoint handed to the PID.
+        max_thrust_cmd: f32,
+        max_rate_dps: f32,
+    }
+
     /// The whole glue in closed loop at the firmware's rates: callback at 1 kHz, NMPC at 50 Hz,
-    /// an ideal rate loop, the f32 plant. From (0, 0, 0.5) m to the setpoint (0.3, -0.2, 1.0) m.
-    fn fly_to_setpoint() -> (f32, Stats, [f32; 10]) {
-        let g = Glue::new(Limits::default(), HOVER);
+    /// an ideal rate loop, the f32 plant of `mass_kg`, for `ms` ms. From (0, 0, 0.5) m to the
+    /// setpoint (0.3, -0.2, 1.0) m; `params` are set before the first step.
+    fn fly(mass_kg: f32, params: Option<Params>, ms: u32) -> Flight {
+        let g = glue();
+        if let Some(p) = params {
+            g.set_params(&p).unwrap();
+        }
         let mut t = task();
         let mut plant = RatePlantF32::new(
             [0.0, 0.0, 0.5, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-            0.027,
+            mass_kg,
             9.81,
             1,
         );
         let target = [0.3, -0.2, 1.0];
         let sp = position_setpoint(target);
-        let mut worst_late = 0.0f32;
-        for step in 0..6000u32 {
+        let err = |p: &[f32; 10]| {
+            (0..3)
+                .map(|i| (p[i] - target[i]).powi(2))
+                .sum::<f32>()
+                .sqrt()
+        };
+        let (mut worst_late, mut max_thrust, mut max_rate) = (0.0f32, 0.0f32, 0.0f32);
+        for step in 0..ms {
             let st = firmware_state(&plant.state());
             let (out, d) = callback(&g, &sp, &st, step);
             let u = match d {
@@ -500,28 +688,239 @@ mod tests {
                 Decision::Off => [0.0, 0.0, 0.0, 0.0],
                 other => panic!("step {step}: {other:?}"),
             };
+            max_thrust = max_thrust.max(out.thrust);
+            let r = &out.attitude_rate;
+            max_rate = max_rate.max(r.roll.abs().max(r.pitch.abs()).max(r.yaw.abs()));
             if step >= 3000 {
-                let p = plant.state();
-                let e = (0..3)
-                    .map(|i| (p[i] - target[i]).powi(2))
-                    .sum::<f32>()
-                    .sqrt();
-                worst_late = worst_late.max(e);
+                worst_late = worst_late.max(err(&plant.state()));
             }
             plant.advance(&u, 1e-3);
             if step % 20 == 0 {
-                let r = t.step(&g);
+                let r = t.step(&g, clock);
                 assert_eq!(r, status::OK, "step {step}");
             }
         }
-        (worst_late, t.stats, plant.state())
+        Flight {
+            worst_late_m: worst_late,
+            final_m: err(&plant.state()),
+            stats: t.stats,
+            max_thrust_cmd: max_thrust,
+            max_rate_dps: max_rate,
+        }
     }
 
     #[test]
     fn closed_loop_through_the_glue_reaches_the_setpoint() {
-        let (err, stats, _) = fly_to_setpoint();
-        assert_eq!(stats.failures, 0);
-        assert!(err < 0.02, "position error after 3 s: {err} m");
+        let f = fly(0.027, None, 6000);
+        assert_eq!(f.stats.failures, 0);
+        assert!(f.worst_late_m < 0.02, "position error after 3 s: {f:?}");
+    }
+
+    #[test]
+    fn the_mass_parameter_removes_the_offset_of_a_heavier_craft() {
+        // 33 g (a deck on board): with the 27 g model the craft hangs below the setpoint.
+        let light = fly(0.033, None, 6000);
+        let set = Params {
+            mass_kg: 0.033,
+            ..Params::DEFAULT
+        };
+        let heavy = fly(0.033, Some(set), 6000);
+        assert_eq!(heavy.stats.retunes, 1);
+        assert_eq!((light.stats.failures, heavy.stats.failures), (0, 0));
+        assert!(heavy.final_m < 1e-3, "{heavy:?}");
+        assert!(light.final_m > 0.01, "{light:?}");
+    }
+
+    #[test]
+    fn parameters_at_the_edges_of_their_ranges_fly() {
+        use crate::params::{RATE_MAX_MIN_DPS, THRUST_MAX_HOVER_RATIO, WEIGHT_MAX, WEIGHT_MIN};
+        let all = |w: f32| Params {
+            w_pos_xy: w,
+            w_pos_z: w,
+            w_att: w,
+            w_vel_xy: w,
+            w_vel_z: w,
+            w_thrust: w,
+            w_rate_rp: w,
+            w_rate_yaw: w,
+            ..Params::DEFAULT
+        };
+        // (what, parameters, largest final error in m): from 0.62 m away. With the position
+        // weight 1e5 times below the input weights the craft only holds its place, safely.
+        let cases = [
+            ("all weights smallest", all(WEIGHT_MIN), 0.01),
+            ("all weights largest", all(WEIGHT_MAX), 0.01),
+            (
+                "position largest, inputs smallest",
+                Params {
+                    w_pos_xy: WEIGHT_MAX,
+                    w_pos_z: WEIGHT_MAX,
+                    w_thrust: WEIGHT_MIN,
+                    w_rate_rp: WEIGHT_MIN,
+                    w_rate_yaw: WEIGHT_MIN,
+                    ..Params::DEFAULT
+                },
+                0.01,
+            ),
+            (
+                "position smallest, inputs largest",
+                Params {
+                    w_pos_xy: WEIGHT_MIN,
+                    w_pos_z: WEIGHT_MIN,
+                    w_thrust: WEIGHT_MAX,
+                    w_rate_rp: WEIGHT_MAX,
+                    w_rate_yaw: WEIGHT_MAX,
+                    ..Params::DEFAULT
+                },
+                0.63,
+            ),
+            (
+                "tightest bounds",
+                Params {
+                    rate_max_dps: RATE_MAX_MIN_DPS,
+                    thrust_max_n: THRUST_MAX_HOVER_RATIO * HOVER * 1.0001,
+                    thrust_min_n: 0.8 * HOVER * 0.9999,
+                    ..Params::DEFAULT
+                },
+                0.01,
+            ),
+        ];
+        for (what, p, final_max_m) in cases {
+            assert_eq!(p.check(), Ok(()), "{what}");
+            let f = fly(0.027, Some(p), 10_000);
+            assert_eq!(f.stats.failures, 0, "{what}: {f:?}");
+            assert!(f.final_m < final_max_m, "{what}: {f:?}");
+            assert!(
+                f.max_thrust_cmd <= crate::convert::thrust_to_cmd(p.thrust_max_n) + 1.0,
+                "{what}: {f:?}"
+            );
+            assert!(f.max_rate_dps <= p.rate_max_dps * 1.001, "{what}: {f:?}");
+        }
+    }
+
+    #[test]
+    fn refused_parameters_change_nothing() {
+        let g = glue();
+        let bad = Params {
+            w_pos_xy: 5000.0,
+            mass_kg: 0.03,
+            ..Params::DEFAULT
+        };
+        assert_eq!(
+            g.set_params(&bad),
+            Err(SetParamsError::Refused(Refused::Weight("wPosXY")))
+        );
+        assert_eq!(g.params(), Params::DEFAULT);
+        assert_eq!(g.hover_thrust_n(), HOVER);
+        // Another writer in the middle of a set: refused, nothing changes.
+        g.params_writer.store(true, Ordering::Relaxed);
+        let good = Params {
+            mass_kg: 0.03,
+            ..Params::DEFAULT
+        };
+        assert_eq!(g.set_params(&good), Err(SetParamsError::Busy));
+        assert_eq!(g.params(), Params::DEFAULT);
+        g.params_writer.store(false, Ordering::Relaxed);
+        assert_eq!(g.set_params(&good), Ok(()));
+        assert_eq!(g.params(), good);
+        assert!((g.hover_thrust_n() - 0.03 * 9.81).abs() < 1e-7);
+        // The level fallback holds the new hover thrust at once.
+        let mut t = task();
+        let (st, sp) = hovering_at_1m();
+        callback(&g, &sp, &st, 1000);
+        assert_eq!(t.step(&g, clock), status::OK);
+        assert_eq!(t.stats.retunes, 1);
+        let (out, d) = callback(&g, &sp, &st, 1101);
+        assert!(matches!(d, Decision::Level { .. }), "{d:?}");
+        assert!(
+            (out.thrust - 0.03 * 9.81 * CMD_PER_NEWTON).abs() < 1.0,
+            "{}",
+            out.thrust
+        );
+        // A set already applied is not applied again.
+        assert_eq!(t.step(&g, clock), status::OK);
+        assert_eq!(t.stats.retunes, 1);
+    }
+
+    #[test]
+    fn disabled_the_pid_flies_and_enabling_hands_over_without_cutting_the_motors() {
+        let g = glue();
+        let mut t = task();
+        let (st, sp) = hovering_at_1m();
+        // In flight under the NMPC.
+        callback(&g, &sp, &st, 1000);
+        assert_eq!(t.step(&g, clock), status::OK);
+        assert!(matches!(callback(&g, &sp, &st, 1001).1, Decision::Rates(_)));
+        // enable = 0: the position setpoint goes to the PID unchanged, the NMPC idles.
+        let off = Params {
+            enable: 0,
+            ..Params::DEFAULT
+        };
+        g.set_params(&off).unwrap();
+        for step in 1002..3500 {
+            assert_eq!(callback(&g, &sp, &st, step), (sp, Decision::PassThrough));
+            if step % 20 == 0 {
+                assert_eq!(t.step(&g, clock), status::IDLE);
+            }
+        }
+        // enable = 1, 2.5 s later: the old solution is stale and there is no new one yet, yet
+        // the PID keeps flying (no motor cut-off) until the NMPC's first solution ...
+        g.set_params(&Params::DEFAULT).unwrap();
+        for step in 3500..3510 {
+            assert_eq!(
+                callback(&g, &sp, &st, step),
+                (sp, Decision::PassThrough),
+                "{step}"
+            );
+        }
+        assert_eq!(t.step(&g, clock), status::OK);
+        // ... which the NMPC then flies.
+        assert!(matches!(callback(&g, &sp, &st, 3511).1, Decision::Rates(_)));
+        assert_eq!(g.log.mode.load(Ordering::Relaxed), 1);
+        // Without a solution the hand-over ends after stale_off_ms: the usual fallbacks.
+        g.set_params(&off).unwrap();
+        callback(&g, &sp, &st, 4000);
+        g.set_params(&Params::DEFAULT).unwrap();
+        assert_eq!(callback(&g, &sp, &st, 4001).1, Decision::PassThrough);
+        assert_eq!(callback(&g, &sp, &st, 6001).1, Decision::PassThrough);
+        assert_eq!(callback(&g, &sp, &st, 6002).1, Decision::Off);
+    }
+
+    #[test]
+    fn the_log_holds_the_step_times_status_and_command() {
+        let g = glue();
+        let mut t = task();
+        let st = firmware_state(&[0.0, 0.0, 0.9, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        let sp = position_setpoint([0.0, 0.0, 1.0]);
+        callback(&g, &sp, &st, 10);
+        assert_eq!(t.step(&g, clock), status::OK);
+        // The clock advances 7 us per reading; a step reads it three times.
+        assert_eq!(g.log.step_us.load(Ordering::Relaxed), 14);
+        assert_eq!(g.log.feedback_us.load(Ordering::Relaxed), 7);
+        assert_eq!(g.log.step_us_max.load(Ordering::Relaxed), 14);
+        assert_eq!(g.log.solves.load(Ordering::Relaxed), 1);
+        assert_eq!(g.log.status.load(Ordering::Relaxed), status::OK);
+        let (out, _) = callback(&g, &sp, &st, 11);
+        let (thrust, rates) = g.log.command();
+        assert_eq!(thrust, out.thrust);
+        assert_eq!(
+            rates,
+            [
+                out.attitude_rate.roll,
+                out.attitude_rate.pitch,
+                out.attitude_rate.yaw
+            ]
+        );
+        assert!(
+            thrust > HOVER * CMD_PER_NEWTON,
+            "10 cm low: more than hover thrust"
+        );
+        assert_eq!(g.log.decision_counts(), [0, 1, 0, 1]);
+        // Not a position setpoint: idle, times kept.
+        callback(&g, &Setpoint::default(), &st, 12);
+        assert_eq!(t.step(&g, clock), status::IDLE);
+        assert_eq!(g.log.status.load(Ordering::Relaxed), status::IDLE);
+        assert_eq!(g.log.step_us.load(Ordering::Relaxed), 14);
     }
 
     #[test]

@@ -24,6 +24,8 @@ pub mod convert;
 pub mod exchange;
 pub mod fallback;
 pub mod glue;
+pub mod log_vars;
+pub mod params;
 pub mod types;
 
 mod ffi;

@@ -1,25 +1,33 @@
 /*
- * nmpc_app.c - the app task that runs the nanompc NMPC (see docs/firmware.md).
+ * nmpc_app.c - the app task that runs the nanompc NMPC, its parameters and log variables (see
+ * docs/firmware.md).
  *
  * The firmware starts appMain() in its own FreeRTOS task (CONFIG_APP_ENABLE=y, with
  * CONFIG_APP_STACKSIZE words of stack and CONFIG_APP_PRIORITY). This task runs one RTI step every
  * NMPC_PERIOD_MS; the out-of-tree controller callback (in the library) hands the newest solution
  * to the rate PID at 1 kHz.
+ *
+ * Parameter group nmpc: the values live in the library's nmpc_params; after a write the
+ * firmware's parameter task calls paramsChanged(), which passes them to nmpc_set_params. A
+ * refused value is put back to the one in force, and the clients (cfclient, cflib, Crazyswarm2)
+ * are told so, as for any value the firmware changes itself.
+ *
+ * Log group nmpc: the library's nmpc_log, written by the controller.
  */
 #include <stdint.h>
 #include <stdbool.h>
+#include <string.h>
 
 #include "app.h"
 #include "FreeRTOS.h"
 #include "task.h"
 #include "log.h"
+#include "param.h"
 
 #define DEBUG_MODULE "NMPC"
 #include "debug.h"
 
 #include "nanompc_cf.h"
-
-static nmpc_stats_t stats;
 
 void appMain(void)
 {
@@ -35,15 +43,78 @@ void appMain(void)
   while (1) {
     vTaskDelayUntil(&last, M2T(NMPC_PERIOD_MS));
     nmpc_task_step();
-    nmpc_get_stats(&stats);
   }
 }
 
+/* The parameters: type, name in the group, field of nmpc_params_t (one list for the table and
+ * for putting back a refused value). */
+#define NMPC_PARAMS(X)                        \
+  X(PARAM_UINT8, enable, enable)              \
+  X(PARAM_FLOAT, wPosXY, w_pos_xy)            \
+  X(PARAM_FLOAT, wPosZ, w_pos_z)              \
+  X(PARAM_FLOAT, wAtt, w_att)                 \
+  X(PARAM_FLOAT, wVelXY, w_vel_xy)            \
+  X(PARAM_FLOAT, wVelZ, w_vel_z)              \
+  X(PARAM_FLOAT, wThrust, w_thrust)           \
+  X(PARAM_FLOAT, wRateRP, w_rate_rp)          \
+  X(PARAM_FLOAT, wRateYaw, w_rate_yaw)        \
+  X(PARAM_FLOAT, thrustMin, thrust_min_n)     \
+  X(PARAM_FLOAT, thrustMax, thrust_max_n)     \
+  X(PARAM_FLOAT, rateMax, rate_max_dps)       \
+  X(PARAM_FLOAT, mass, mass_kg)
+
+/* Tells the clients the value of a parameter the callback put back (paramSet* sends the update;
+ * it calls paramsChanged again, with values in force, which are taken). */
+static void announce(const char *name, bool isFloat)
+{
+  paramVarId_t id = paramGetVarId("nmpc", name);
+  if (!PARAM_VARID_IS_VALID(id)) {
+    return;
+  }
+  if (isFloat) {
+    paramSetFloat(id, paramGetFloat(id));
+  } else {
+    paramSetInt(id, paramGetInt(id));
+  }
+}
+
+/* After any write to a parameter of the group (parameter task). */
+static void paramsChanged(void)
+{
+  const nmpc_params_t written = nmpc_params;
+  if (nmpc_set_params(&written) == NMPC_OK) {
+    return;
+  }
+  nmpc_get_params(&nmpc_params);
+#define NMPC_PUT_BACK(TYPE, NAME, FIELD)                                         \
+  if (memcmp(&written.FIELD, &nmpc_params.FIELD, sizeof(written.FIELD)) != 0) { \
+    announce(#NAME, (TYPE) == PARAM_FLOAT);                                      \
+  }
+  NMPC_PARAMS(NMPC_PUT_BACK)
+#undef NMPC_PUT_BACK
+}
+
+#define NMPC_PARAM_ENTRY(TYPE, NAME, FIELD) \
+  PARAM_ADD_WITH_CALLBACK(TYPE, NAME, &nmpc_params.FIELD, &paramsChanged)
+PARAM_GROUP_START(nmpc)
+NMPC_PARAMS(NMPC_PARAM_ENTRY)
+PARAM_GROUP_STOP(nmpc)
+
 LOG_GROUP_START(nmpc)
-LOG_ADD(LOG_UINT32, solves, &stats.solves)
-LOG_ADD(LOG_UINT32, failures, &stats.failures)
-LOG_ADD(LOG_INT32, status, &stats.last_status)
-LOG_ADD(LOG_UINT32, qpIters, &stats.last_qp_iters)
-LOG_ADD(LOG_UINT32, nLevel, &stats.decisions[2])
-LOG_ADD(LOG_UINT32, nOff, &stats.decisions[3])
+LOG_ADD(LOG_UINT32, stepUs, &nmpc_log.step_us)
+LOG_ADD(LOG_UINT32, stepUsMax, &nmpc_log.step_us_max)
+LOG_ADD(LOG_UINT32, feedbackUs, &nmpc_log.feedback_us)
+LOG_ADD(LOG_INT32, status, &nmpc_log.status)
+LOG_ADD(LOG_UINT32, qpIters, &nmpc_log.qp_iters)
+LOG_ADD(LOG_UINT8, mode, &nmpc_log.mode)
+LOG_ADD(LOG_FLOAT, thrust, &nmpc_log.thrust)
+LOG_ADD(LOG_FLOAT, rateRoll, &nmpc_log.rate_roll)
+LOG_ADD(LOG_FLOAT, ratePitch, &nmpc_log.rate_pitch)
+LOG_ADD(LOG_FLOAT, rateYaw, &nmpc_log.rate_yaw)
+LOG_ADD(LOG_UINT32, solves, &nmpc_log.solves)
+LOG_ADD(LOG_UINT32, failures, &nmpc_log.failures)
+LOG_ADD(LOG_UINT32, nPass, &nmpc_log.decisions[0])
+LOG_ADD(LOG_UINT32, nNmpc, &nmpc_log.decisions[1])
+LOG_ADD(LOG_UINT32, nLevel, &nmpc_log.decisions[2])
+LOG_ADD(LOG_UINT32, nOff, &nmpc_log.decisions[3])
 LOG_GROUP_STOP(nmpc)
