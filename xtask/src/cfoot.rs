@@ -2,7 +2,8 @@
 //! toolchain's own tools instead of arm-none-eabi binutils (rust-lld for `ld -r`, rust-objcopy for
 //! `objcopy --keep-global-symbols`):
 //!
-//! 1. `cargo build --release -p nanompc-cf --target thumbv7em-none-eabihf` (the static library);
+//! 1. `cargo rustc --release -p nanompc-cf --target thumbv7em-none-eabihf --crate-type staticlib`
+//!    (the static library alone, so that the release profile's LTO applies);
 //! 2. `ld -r -z noexecstack --whole-archive libnanompc_cf.a -o nanompc-all.o`;
 //! 3. `objcopy --keep-global-symbols=keep-symbols.txt nanompc-all.o nanompc.o`;
 //! 4. checks that `nanompc.o` defines exactly the listed global symbols (so no `memcpy` and friends
@@ -64,14 +65,16 @@ pub fn measure(root: &Path, cargo: &str) -> Result<Measured, String> {
     let target = "thumbv7em-none-eabihf";
     run(
         Command::new(cargo).current_dir(root).args([
-            "build",
+            "rustc",
             "--release",
             "-p",
             "nanompc-cf",
             "--target",
             target,
+            "--crate-type",
+            "staticlib",
         ]),
-        "cargo build -p nanompc-cf",
+        "cargo rustc -p nanompc-cf --crate-type staticlib",
     )?;
     let target_dir = std::env::var_os("CARGO_TARGET_DIR")
         .map(PathBuf::from)
