@@ -115,14 +115,22 @@ impl<T: Real, const NX: usize, const NU: usize> Ocp<T, NX, NU> {
                 "horizon tf: must be positive and finite",
             ));
         }
-        for i in 0..NU {
-            let (lo, hi) = (self.u_min[i], self.u_max[i]);
-            if lo.is_nan() || hi.is_nan() || !(lo < hi) {
-                return Err(Error::InvalidSettings(
-                    "input bounds: need u_min < u_max, no NaN",
-                ));
-            }
-        }
+        validate_input_bounds(&self.u_min, &self.u_max)?;
         self.cost.validate()
     }
+}
+
+/// Checks input bounds: `u_min < u_max` in every component, no NaN (infinities allowed: no bound).
+pub fn validate_input_bounds<T: Real, const NU: usize>(
+    u_min: &[T; NU],
+    u_max: &[T; NU],
+) -> Result<(), Error> {
+    for (&lo, &hi) in u_min.iter().zip(u_max) {
+        if lo.is_nan() || hi.is_nan() || !(lo < hi) {
+            return Err(Error::InvalidSettings(
+                "input bounds: need u_min < u_max, no NaN",
+            ));
+        }
+    }
+    Ok(())
 }

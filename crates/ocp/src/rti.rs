@@ -21,7 +21,7 @@ use crate::constraints::{NoConstraints, PathConstraints, linearize_row};
 use crate::integrator::Integrator;
 use crate::linalg::packed_len;
 use crate::model::Model;
-use crate::ocp::{LsqCost, Ocp};
+use crate::ocp::{LsqCost, Ocp, validate_input_bounds};
 use crate::qp::{
     DenseKkt, IpmSettings, IpmVectors, KktSystem, QpStatus, SoftRows, ipm_vectors_len,
     soft_rows_len, solve_ipm,
@@ -446,17 +446,24 @@ where
     u0: [T; NU],
 }
 
-/// The stage weights `Q`, `S`, `R` scaled by the interval `dt` (the stage terms of the cost are).
-#[allow(clippy::type_complexity)]
-fn stage_weights_dt<T: Real, const NX: usize, const NU: usize>(
+/// The stage weights `Q`, `S`, `R` of `cost` scaled by the interval `dt` (the stage terms of the
+/// cost are), written into `q`, `s`, `r`.
+fn scale_stage_weights<T: Real, const NX: usize, const NU: usize>(
     cost: &LsqCost<T, NX, NU>,
     dt: T,
-) -> ([[T; NX]; NX], [[T; NX]; NU], [[T; NU]; NU]) {
-    let (mut q, mut s, mut r) = (cost.q, cost.s, cost.r);
-    q.iter_mut().flatten().for_each(|v| *v *= dt);
-    s.iter_mut().flatten().for_each(|v| *v *= dt);
-    r.iter_mut().flatten().for_each(|v| *v *= dt);
-    (q, s, r)
+    q: &mut [[T; NX]; NX],
+    s: &mut [[T; NX]; NU],
+    r: &mut [[T; NU]; NU],
+) {
+    for (o, v) in q.iter_mut().flatten().zip(cost.q.iter().flatten()) {
+        *o = *v * dt;
+    }
+    for (o, v) in s.iter_mut().flatten().zip(cost.s.iter().flatten()) {
+        *o = *v * dt;
+    }
+    for (o, v) in r.iter_mut().flatten().zip(cost.r.iter().flatten()) {
+        *o = *v * dt;
+    }
 }
 
 impl<T, M, I, B, const NX: usize, const NU: usize> RtiSolver<T, M, I, B, NX, NU>
@@ -548,7 +555,12 @@ where
             }
         }
         let dt = ocp.dt();
-        let (q_dt, s_dt, r_dt) = stage_weights_dt(&ocp.cost, dt);
+        let (mut q_dt, mut s_dt, mut r_dt) = (
+            [[T::ZERO; NX]; NX],
+            [[T::ZERO; NX]; NU],
+            [[T::ZERO; NU]; NU],
+        );
+        scale_stage_weights(&ocp.cost, dt, &mut q_dt, &mut s_dt, &mut r_dt);
         buf.as_mut().iter_mut().for_each(|v| *v = T::ZERO);
         let u_safe = model.safe_input(&param);
         let mut s = Self {
@@ -620,10 +632,16 @@ where
     /// Replaces the cost weights (checked as [`LsqCost::validate`] does; on an error nothing
     /// changes). They take effect at the next [`Self::prepare`], which must come before the next
     /// feedback; the iterate is kept.
-    pub fn set_cost(&mut self, cost: LsqCost<T, NX, NU>) -> Result<(), Error> {
+    pub fn set_cost(&mut self, cost: &LsqCost<T, NX, NU>) -> Result<(), Error> {
         cost.validate()?;
-        (self.q_dt, self.s_dt, self.r_dt) = stage_weights_dt(&cost, self.dt);
-        self.ocp.cost = cost;
+        scale_stage_weights(
+            cost,
+            self.dt,
+            &mut self.q_dt,
+            &mut self.s_dt,
+            &mut self.r_dt,
+        );
+        self.ocp.cost = *cost;
         self.prepared = false;
         Ok(())
     }
@@ -632,13 +650,9 @@ where
     /// changes). They take effect at the next [`Self::prepare`], which must come before the next
     /// feedback; an iterate outside the new bounds is brought inside by the next QP.
     pub fn set_input_bounds(&mut self, u_min: [T; NU], u_max: [T; NU]) -> Result<(), Error> {
-        let ocp = Ocp {
-            u_min,
-            u_max,
-            ..self.ocp
-        };
-        ocp.validate()?;
-        self.ocp = ocp;
+        validate_input_bounds(&u_min, &u_max)?;
+        self.ocp.u_min = u_min;
+        self.ocp.u_max = u_max;
         self.warm_set = WarmSet::default();
         self.prepared = false;
         Ok(())

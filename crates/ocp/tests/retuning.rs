@@ -67,7 +67,7 @@ fn new_weights_give_the_steps_of_a_solver_built_with_them() {
     for method in [QpMethod::Riccati, QpMethod::Condensed] {
         // Changed before the first step: every step equals the one of a solver built with B.
         let mut changed = solver(method, COST_A, 2.0);
-        changed.set_cost(cost(COST_B)).unwrap();
+        changed.set_cost(&cost(COST_B)).unwrap();
         assert_eq!(changed.ocp().cost, cost(COST_B));
         let mut built = solver(method, COST_B, 2.0);
         let (mut x, mut y) = ([0.0, 0.0], [0.0, 0.0]);
@@ -93,8 +93,8 @@ fn changing_and_restoring_the_weights_keeps_the_iterate() {
     let mut t = solver(QpMethod::Riccati, COST_A, 2.0);
     let (mut x, mut y) = ([0.0, 0.0], [0.0, 0.0]);
     assert_eq!(run(&mut s, &mut x, 5), run(&mut t, &mut y, 5));
-    s.set_cost(cost(COST_B)).unwrap();
-    s.set_cost(cost(COST_A)).unwrap();
+    s.set_cost(&cost(COST_B)).unwrap();
+    s.set_cost(&cost(COST_A)).unwrap();
     assert_eq!(run(&mut s, &mut x, 25), run(&mut t, &mut y, 25));
 }
 
@@ -138,7 +138,7 @@ fn bad_values_are_refused_and_change_nothing() {
     ];
     for c in bad_costs {
         assert!(
-            matches!(s.set_cost(cost(c)), Err(Error::InvalidSettings(_))),
+            matches!(s.set_cost(&cost(c)), Err(Error::InvalidSettings(_))),
             "{c:?}"
         );
     }
@@ -162,7 +162,7 @@ fn a_changed_solver_prepares_before_its_next_feedback() {
         let mut s = solver(QpMethod::Riccati, COST_A, 2.0);
         s.prepare().unwrap();
         if change == 0 {
-            s.set_cost(cost(COST_B)).unwrap();
+            s.set_cost(&cost(COST_B)).unwrap();
         } else {
             s.set_input_bounds([-1.0], [1.0]).unwrap();
         }

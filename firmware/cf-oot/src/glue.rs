@@ -392,6 +392,9 @@ impl<B: AsMut<[f32]> + AsRef<[f32]>> Task<B> {
     }
 
     /// Applies a newly accepted parameter set (before the references: they use the hover thrust).
+    /// Not inlined: the new problem's weights and bounds (about 3 KB of temporaries) then live
+    /// in a frame of their own, which is gone before `prepare` and `feedback` run.
+    #[inline(never)]
     fn apply_params(&mut self, g: &Glue) {
         let Some((seq, p)) = g.params_update() else {
             return;

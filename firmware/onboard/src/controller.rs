@@ -7,6 +7,7 @@
 
 use crate::config::OnboardConfig;
 use crate::reference::{Reference, yaw_quaternion};
+use nanompc_ocp::ocp::validate_input_bounds;
 use nanompc_ocp::{Error, IpmSettings, LsqCost, Ocp, RtiSolver, SolveInfo, SolverSettings};
 use nanompc_quad::{NU, NX, RateErk, RateModel, RateParams};
 
@@ -77,12 +78,14 @@ impl<B: AsMut<[f32]> + AsRef<[f32]>> OnboardNmpc<B> {
                 "retune: only the weights, the input bounds and the mass change at run time",
             ));
         }
-        let ocp = ocp_of(cfg);
-        ocp.validate()?;
+        let cost = cost_of(cfg);
+        let (u_min, u_max) = input_bounds_of(cfg);
+        cost.validate()?;
+        validate_input_bounds(&u_min, &u_max)?;
         let param = params_of(cfg)?;
-        // Both checked: neither can fail now.
-        self.solver.set_cost(ocp.cost)?;
-        self.solver.set_input_bounds(ocp.u_min, ocp.u_max)?;
+        // All checked: neither can fail now.
+        self.solver.set_cost(&cost)?;
+        self.solver.set_input_bounds(u_min, u_max)?;
         self.solver.set_param(param);
         self.hover_n = cfg.hover_thrust_n();
         Ok(())
@@ -171,18 +174,29 @@ impl<B: AsMut<[f32]> + AsRef<[f32]>> OnboardNmpc<B> {
 
 /// The problem `cfg` defines: its horizon, diagonal weights and input bounds.
 fn ocp_of(cfg: &OnboardConfig) -> Ocp<f32, NX, NU> {
+    let (u_min, u_max) = input_bounds_of(cfg);
+    Ocp {
+        n: cfg.horizon,
+        tf: cfg.tf_s,
+        cost: cost_of(cfg),
+        u_min,
+        u_max,
+    }
+}
+
+/// `cfg`'s diagonal weights.
+fn cost_of(cfg: &OnboardConfig) -> LsqCost<f32, NX, NU> {
     let mut w_x = [0.0; NX];
     let mut w_u = [0.0; NU];
     w_x.copy_from_slice(&cfg.w_stage[..NX]);
     w_u.copy_from_slice(&cfg.w_stage[NX..]);
+    LsqCost::diagonal(w_x, w_u, cfg.w_terminal)
+}
+
+/// `cfg`'s input bounds: thrust, and the symmetric body-rate bound.
+fn input_bounds_of(cfg: &OnboardConfig) -> ([f32; NU], [f32; NU]) {
     let r = cfg.rate_max_rad_s;
-    Ocp {
-        n: cfg.horizon,
-        tf: cfg.tf_s,
-        cost: LsqCost::diagonal(w_x, w_u, cfg.w_terminal),
-        u_min: [cfg.thrust_min_n, -r, -r, -r],
-        u_max: [cfg.thrust_max_n, r, r, r],
-    }
+    ([cfg.thrust_min_n, -r, -r, -r], [cfg.thrust_max_n, r, r, r])
 }
 
 /// The rate model's parameters; the mass must be positive and finite.
