@@ -355,6 +355,8 @@ pub struct Task<B: AsMut<[f32]> + AsRef<[f32]>> {
     good_stamp: u32,
     /// Sequence number of the parameter set the controller has (0: the defaults).
     params_seq: u32,
+    /// Stamp of the state the last period read.
+    last_stamp: Option<u32>,
     /// Statistics.
     pub stats: Stats,
 }
@@ -368,6 +370,7 @@ impl<B: AsMut<[f32]> + AsRef<[f32]>> Task<B> {
             has_good: false,
             good_stamp: 0,
             params_seq: 0,
+            last_stamp: None,
             stats: Stats::default(),
         }
     }
@@ -417,7 +420,12 @@ impl<B: AsMut<[f32]> + AsRef<[f32]>> Task<B> {
                 status::BUSY
             };
         };
-        if !m.engaged {
+        // No new state since the last period: the callback is not running (another controller
+        // is selected with stabilizer.controller); nothing to fly, and a cold start when it runs
+        // again.
+        let stale = self.last_stamp == Some(m.stamp);
+        self.last_stamp = Some(m.stamp);
+        if !m.engaged || stale {
             self.engaged = false;
             return status::IDLE;
         }
@@ -887,6 +895,24 @@ mod tests {
         assert_eq!(callback(&g, &sp, &st, 4001).1, Decision::PassThrough);
         assert_eq!(callback(&g, &sp, &st, 6001).1, Decision::PassThrough);
         assert_eq!(callback(&g, &sp, &st, 6002).1, Decision::Off);
+    }
+
+    #[test]
+    fn another_controller_selected_the_task_idles_and_restarts_cold() {
+        let g = glue();
+        let mut t = task();
+        let (st, sp) = hovering_at_1m();
+        callback(&g, &sp, &st, 1000);
+        assert_eq!(t.step(&g, clock), status::OK);
+        // stabilizer.controller = 1: the callback no longer runs, the last state stays.
+        assert_eq!(t.step(&g, clock), status::IDLE);
+        assert_eq!(t.step(&g, clock), status::IDLE);
+        assert_eq!(t.stats.solves, 1);
+        // Back to 6: the callback runs again and the task solves from the new state.
+        callback(&g, &sp, &st, 9000);
+        assert_eq!(t.step(&g, clock), status::OK);
+        assert_eq!(t.stats.solves, 2);
+        assert!(matches!(callback(&g, &sp, &st, 9001).1, Decision::Rates(_)));
     }
 
     #[test]
