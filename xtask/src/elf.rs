@@ -32,6 +32,10 @@ pub struct Elf {
     pub symbols: BTreeMap<String, (u32, u32)>,
     /// Defined symbols with global or weak binding (what a link can resolve against).
     pub globals: std::collections::BTreeSet<String>,
+    /// Undefined symbols (what the file needs from elsewhere).
+    pub undefined: std::collections::BTreeSet<String>,
+    /// Defined symbols of type function.
+    pub functions: std::collections::BTreeSet<String>,
 }
 
 fn u16le(d: &[u8], o: usize) -> Result<u16, String> {
@@ -88,6 +92,8 @@ impl Elf {
             .collect();
         let mut symbols = BTreeMap::new();
         let mut globals = std::collections::BTreeSet::new();
+        let mut undefined = std::collections::BTreeSet::new();
+        let mut functions = std::collections::BTreeSet::new();
         for h in raw.iter().filter(|h| h[1] == SHT_SYMTAB) {
             let (off, size, link, ent) = (h[4] as usize, h[5] as usize, h[6] as usize, h[9]);
             let ent = if ent == 0 { 16 } else { ent as usize };
@@ -97,20 +103,31 @@ impl Elf {
                 let name = cstr(d, names + u32le(d, o)? as usize);
                 let value = u32le(d, o + 4)?;
                 let sz = u32le(d, o + 8)?;
-                let bind = d.get(o + 12).copied().unwrap_or(0) >> 4;
+                let info = d.get(o + 12).copied().unwrap_or(0);
+                let bind = info >> 4;
                 let shndx = u16le(d, o + 14)?;
-                if shndx != 0 && !name.is_empty() {
-                    if bind == 1 || bind == 2 {
-                        globals.insert(name.clone());
-                    }
-                    symbols.insert(name, (value, sz));
+                if name.is_empty() {
+                    continue;
                 }
+                if shndx == 0 {
+                    undefined.insert(name);
+                    continue;
+                }
+                if bind == 1 || bind == 2 {
+                    globals.insert(name.clone());
+                }
+                if info & 0xf == 2 {
+                    functions.insert(name.clone());
+                }
+                symbols.insert(name, (value, sz));
             }
         }
         Ok(Self {
             sections,
             symbols,
             globals,
+            undefined,
+            functions,
         })
     }
 
@@ -156,7 +173,7 @@ mod tests {
     /// (NOBITS, ALLOC|WRITE, 64 bytes), .symtab with one symbol and the two string tables.
     fn tiny_elf() -> Vec<u8> {
         let shstr = b"\0.text\0.bss\0.symtab\0.strtab\0.shstrtab\0".to_vec();
-        let strtab = b"\0BUF\0".to_vec();
+        let strtab = b"\0BUF\0memcpy\0".to_vec();
         let mut sym = vec![0u8; 16]; // null symbol
         let mut s1 = Vec::new();
         s1.extend_from_slice(&1u32.to_le_bytes()); // name "BUF"
@@ -165,6 +182,12 @@ mod tests {
         s1.extend_from_slice(&[0x11, 0]); // info, other
         s1.extend_from_slice(&2u16.to_le_bytes()); // section .bss
         sym.extend_from_slice(&s1);
+        let mut s2 = Vec::new();
+        s2.extend_from_slice(&5u32.to_le_bytes()); // name "memcpy"
+        s2.extend_from_slice(&[0; 8]);
+        s2.extend_from_slice(&[0x12, 0]); // global function
+        s2.extend_from_slice(&0u16.to_le_bytes()); // undefined
+        sym.extend_from_slice(&s2);
         let mut d = vec![0u8; 52];
         d[..4].copy_from_slice(b"\x7fELF");
         d[4] = 1;
@@ -226,6 +249,9 @@ mod tests {
         assert_eq!(e.symbol_size("BUF"), Some(64));
         assert_eq!(e.symbol_size("NOPE"), None);
         assert!(e.globals.contains("BUF"));
+        assert!(e.undefined.contains("memcpy") && !e.globals.contains("memcpy"));
+        assert!(e.functions.is_empty(), "BUF is an object");
+        assert_eq!(e.symbol_size("memcpy"), None);
     }
 
     #[test]

@@ -12,10 +12,16 @@
 //!
 //! The Crazyflie controller object (firmware/cf-oot linked as in its Kbuild fragment) is
 //! measured as well when the toolchain's `rust-lld` and `rust-objcopy` are there.
+//!
+//! `cargo xtask firmware --cf-firmware DIR [--json]` builds a crazyflie-firmware checkout with
+//! and without the controller and checks the image ([`firmware`]).
 
+mod archive;
 mod cfoot;
 mod elf;
+mod firmware;
 mod qemu;
+mod stack;
 
 use nanompc_onboard::closed_loop::{self, NoProbe};
 use nanompc_onboard::{OnboardConfig, OnboardNmpc, Scenario};
@@ -237,8 +243,16 @@ fn main() {
                 2
             }
         },
+        Some("firmware") => match firmware::run(&args[1..], &root()) {
+            Ok(true) => 0,
+            Ok(false) => 1,
+            Err(e) => {
+                eprintln!("xtask firmware: {e}");
+                2
+            }
+        },
         _ => {
-            eprintln!("{USAGE}");
+            eprintln!("{USAGE}\n{}", firmware::USAGE);
             2
         }
     };
