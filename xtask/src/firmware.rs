@@ -324,7 +324,7 @@ fn thousands(v: i64) -> String {
     if v < 0 { format!("-{o}") } else { o }
 }
 
-/// The stack figures of the app task.
+/// The stack figures of the app task and of the stabilizer task.
 #[derive(Clone, Debug, Default)]
 struct StackReport {
     stack_bytes: u64,
@@ -335,6 +335,12 @@ struct StackReport {
     su_compared: usize,
     su_disagree: Vec<(String, u32, u32)>,
     c_functions: usize,
+    /// The stabilizer task's deepest path, with the controller table's call of
+    /// controllerOutOfTree, and with the assertion handler.
+    stabilizer: stack::Path,
+    stabilizer_with_assert: stack::Path,
+    /// The depth of controllerOutOfTree and what it calls.
+    callback: stack::Path,
 }
 
 fn stack_report(
@@ -383,10 +389,25 @@ fn stack_report(
     let stop: BTreeSet<String> = ["assertFail".to_string()].into();
     let (normal, _) = stack::worst_path(&funcs, entry, &stop, &frame_of)
         .ok_or(format!("{entry} not in the image"))?;
+    // The stabilizer task calls the selected controller through controller.c's table (in RAM):
+    // the call of controllerOutOfTree is added by hand.
+    let table = [("controller", "controllerOutOfTree")];
+    let missing = |what: &str| format!("{what} not in the image");
+    let (stabilizer, _) =
+        stack::worst_path_with(&funcs, "stabilizerTask", &stop, &frame_of, &table)
+            .ok_or(missing("stabilizerTask"))?;
+    let (stabilizer_with_assert, _) =
+        stack::worst_path_with(&funcs, "stabilizerTask", &none, &frame_of, &table)
+            .ok_or(missing("stabilizerTask"))?;
+    let (callback, _) = stack::worst_path(&funcs, "controllerOutOfTree", &stop, &frame_of)
+        .ok_or(missing("controllerOutOfTree"))?;
     let mut r = StackReport {
         stack_bytes: 4 * stack_words,
         normal,
         with_assert,
+        stabilizer,
+        stabilizer_with_assert,
+        callback,
         ..StackReport::default()
     };
     // The disassembly's frames against -fstack-usage, for the reachable C functions.
@@ -608,6 +629,37 @@ pub fn run(args: &[String], root: &Path) -> Result<bool, String> {
         ),
     );
     checks.add(
+        image.symbol_size("osSys_appTaskStackBuffer") == Some(st.stack_bytes),
+        format!(
+            "the app task's stack buffer in the image is CONFIG_APP_STACKSIZE's {} B \
+             (osSys_appTaskStackBuffer: {})",
+            thousands(st.stack_bytes as i64),
+            image
+                .symbol_size("osSys_appTaskStackBuffer")
+                .map_or("not found".into(), |b| format!("{} B", thousands(b as i64)))
+        ),
+    );
+    let stab_stack = image
+        .symbol_size("osSys_stabilizerTaskStackBuffer")
+        .ok_or("osSys_stabilizerTaskStackBuffer not in the image")?;
+    let stab_worst =
+        st.stabilizer_with_assert.bytes.max(st.stabilizer.bytes) + EXCEPTION_FRAME_BYTES;
+    checks.add(
+        stab_worst as u64 <= stab_stack,
+        format!(
+            "stabilizer task stack: worst case {} B (deepest path {} B, through the assertion \
+             handler {} B, + {} B exception frame; controllerOutOfTree and the PID under it \
+             {} B) of {} B: margin {} B",
+            thousands(stab_worst as i64),
+            thousands(st.stabilizer.bytes as i64),
+            thousands(st.stabilizer_with_assert.bytes as i64),
+            EXCEPTION_FRAME_BYTES,
+            thousands(st.callback.bytes as i64),
+            thousands(stab_stack as i64),
+            thousands(stab_stack as i64 - stab_worst as i64)
+        ),
+    );
+    checks.add(
         st.graph.dynamic.is_empty() && st.graph.unknown.is_empty(),
         format!(
             "the app task's call graph ({} functions, {} in C with -fstack-usage figures) has \
@@ -683,6 +735,12 @@ pub fn run(args: &[String], root: &Path) -> Result<bool, String> {
             "c_functions_with_stack_usage": st.c_functions,
             "disassembly_agrees_with_stack_usage": st.su_agree,
             "disassembly_differs_from_stack_usage": st.su_disagree,
+            "stabilizer_stack_bytes": stab_stack,
+            "stabilizer_worst_case_bytes": stab_worst,
+            "stabilizer_deepest_path": st.stabilizer.frames,
+            "stabilizer_with_assertion_handler_path": st.stabilizer_with_assert.frames,
+            "controller_out_of_tree_bytes": st.callback.bytes,
+            "controller_out_of_tree_path": st.callback.frames,
             "indirect_callers": st.graph.indirect_callers,
             "indirect_targets": st.graph.indirect_targets,
             "recursion": st.graph.recursion,
@@ -719,6 +777,10 @@ pub fn run(args: &[String], root: &Path) -> Result<bool, String> {
         }
         println!("app task deepest path: {}", path_text(&st.normal));
         println!("with the assertion handler: {}", path_text(&st.with_assert));
+        println!(
+            "stabilizer task deepest path: {}",
+            path_text(&st.stabilizer)
+        );
         println!(
             "indirect calls in {:?}, taken to reach {:?}; recursion not followed: {:?}",
             st.graph.indirect_callers, st.graph.indirect_targets, st.graph.recursion

@@ -220,7 +220,26 @@ pub fn worst_path(
     stop: &BTreeSet<String>,
     frame_of: &dyn Fn(&str, &Function) -> u32,
 ) -> Option<(Path, Graph)> {
+    worst_path_with(funcs, entry, stop, frame_of, &[])
+}
+
+/// [`worst_path`] with calls the disassembly cannot show added (`(caller, callee)`: a call
+/// through a table in RAM).
+pub fn worst_path_with(
+    funcs: &BTreeMap<String, Function>,
+    entry: &str,
+    stop: &BTreeSet<String>,
+    frame_of: &dyn Fn(&str, &Function) -> u32,
+    extra: &[(&str, &str)],
+) -> Option<(Path, Graph)> {
     funcs.get(entry)?;
+    let mut funcs = funcs.clone();
+    for (caller, callee) in extra {
+        if let Some(f) = funcs.get_mut(*caller) {
+            f.calls.insert(callee.to_string());
+        }
+    }
+    let funcs = &funcs;
     let mut g = Graph::default();
     // Reachable set and the indirect targets, to a fixed point.
     let mut todo = vec![entry.to_string()];
@@ -481,6 +500,16 @@ Disassembly of section .text:
         let (p, _) = worst_path(&f, "task", &stop, &big).unwrap();
         assert_eq!(p.bytes, 8 + 24 + 2000, "the frame source is used");
         assert!(worst_path(&f, "nope", &stop, &big).is_none());
+        // A call through a table in RAM, added by hand: leaf now reaches putc.
+        let (p, _) = worst_path_with(
+            &f,
+            "task",
+            &BTreeSet::new(),
+            &disassembly_frame,
+            &[("leaf", "putc")],
+        )
+        .unwrap();
+        assert_eq!(p.bytes, 8 + 1128 + 64);
     }
 
     #[test]
