@@ -341,6 +341,8 @@ struct StackReport {
     stabilizer_with_assert: stack::Path,
     /// The depth of controllerOutOfTree and what it calls.
     callback: stack::Path,
+    /// The depth of the parameter callback (parameter task).
+    params_callback: stack::Path,
 }
 
 fn stack_report(
@@ -401,6 +403,8 @@ fn stack_report(
             .ok_or(missing("stabilizerTask"))?;
     let (callback, _) = stack::worst_path(&funcs, "controllerOutOfTree", &stop, &frame_of)
         .ok_or(missing("controllerOutOfTree"))?;
+    let (params_callback, _) = stack::worst_path(&funcs, "paramsChanged", &stop, &frame_of)
+        .ok_or(missing("paramsChanged"))?;
     let mut r = StackReport {
         stack_bytes: 4 * stack_words,
         normal,
@@ -408,6 +412,7 @@ fn stack_report(
         stabilizer,
         stabilizer_with_assert,
         callback,
+        params_callback,
         ..StackReport::default()
     };
     // The disassembly's frames against -fstack-usage, for the reachable C functions.
@@ -741,6 +746,8 @@ pub fn run(args: &[String], root: &Path) -> Result<bool, String> {
             "stabilizer_with_assertion_handler_path": st.stabilizer_with_assert.frames,
             "controller_out_of_tree_bytes": st.callback.bytes,
             "controller_out_of_tree_path": st.callback.frames,
+            "parameter_callback_bytes": st.params_callback.bytes,
+            "parameter_callback_path": st.params_callback.frames,
             "indirect_callers": st.graph.indirect_callers,
             "indirect_targets": st.graph.indirect_targets,
             "recursion": st.graph.recursion,
@@ -780,6 +787,10 @@ pub fn run(args: &[String], root: &Path) -> Result<bool, String> {
         println!(
             "stabilizer task deepest path: {}",
             path_text(&st.stabilizer)
+        );
+        println!(
+            "parameter callback (parameter task): {}",
+            path_text(&st.params_callback)
         );
         println!(
             "indirect calls in {:?}, taken to reach {:?}; recursion not followed: {:?}",
