@@ -2,8 +2,9 @@
 //! toolchain's own tools instead of arm-none-eabi binutils (rust-lld for `ld -r`, rust-objcopy for
 //! `objcopy --keep-global-symbols`):
 //!
-//! 1. `cargo build --release -p nanompc-cf --target thumbv7em-none-eabihf` (the static library);
-//! 2. `ld -r --whole-archive libnanompc_cf.a -o nanompc-all.o`;
+//! 1. `cargo rustc --release -p nanompc-cf --target thumbv7em-none-eabihf --crate-type staticlib`
+//!    (the static library alone, so that the release profile's LTO applies);
+//! 2. `ld -r -z noexecstack --whole-archive libnanompc_cf.a -o nanompc-all.o`;
 //! 3. `objcopy --keep-global-symbols=keep-symbols.txt nanompc-all.o nanompc.o`;
 //! 4. checks that `nanompc.o` defines exactly the listed global symbols (so no `memcpy` and friends
 //!    leak into the firmware);
@@ -64,14 +65,16 @@ pub fn measure(root: &Path, cargo: &str) -> Result<Measured, String> {
     let target = "thumbv7em-none-eabihf";
     run(
         Command::new(cargo).current_dir(root).args([
-            "build",
+            "rustc",
             "--release",
             "-p",
             "nanompc-cf",
             "--target",
             target,
+            "--crate-type",
+            "staticlib",
         ]),
-        "cargo build -p nanompc-cf",
+        "cargo rustc -p nanompc-cf --crate-type staticlib",
     )?;
     let target_dir = std::env::var_os("CARGO_TARGET_DIR")
         .map(PathBuf::from)
@@ -125,11 +128,18 @@ pub fn measure(root: &Path, cargo: &str) -> Result<Measured, String> {
     let obj = out.join("nanompc.o");
     run(
         Command::new(&lld)
-            .args(["-flavor", "gnu", "-r", "--whole-archive"])
+            .args([
+                "-flavor",
+                "gnu",
+                "-r",
+                "-z",
+                "noexecstack",
+                "--whole-archive",
+            ])
             .arg(&lib)
             .arg("-o")
             .arg(&all),
-        "ld -r --whole-archive",
+        "ld -r -z noexecstack --whole-archive",
     )?;
     run(
         Command::new(&objcopy)
@@ -156,7 +166,12 @@ pub fn measure(root: &Path, cargo: &str) -> Result<Measured, String> {
     for k in &keep {
         ld.arg("-u").arg(k);
     }
-    for stub in ["controllerPid", "controllerPidInit", "assertFail"] {
+    for stub in [
+        "controllerPid",
+        "controllerPidInit",
+        "assertFail",
+        "usecTimestamp",
+    ] {
         ld.arg(format!("--defsym={stub}=0x08000001"));
     }
     ld.arg(&obj).arg("-o").arg(&probe);

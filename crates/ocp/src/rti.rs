@@ -21,7 +21,7 @@ use crate::constraints::{NoConstraints, PathConstraints, linearize_row};
 use crate::integrator::Integrator;
 use crate::linalg::packed_len;
 use crate::model::Model;
-use crate::ocp::Ocp;
+use crate::ocp::{LsqCost, Ocp, validate_input_bounds};
 use crate::qp::{
     DenseKkt, IpmSettings, IpmVectors, KktSystem, QpStatus, SoftRows, ipm_vectors_len,
     soft_rows_len, solve_ipm,
@@ -446,6 +446,26 @@ where
     u0: [T; NU],
 }
 
+/// The stage weights `Q`, `S`, `R` of `cost` scaled by the interval `dt` (the stage terms of the
+/// cost are), written into `q`, `s`, `r`.
+fn scale_stage_weights<T: Real, const NX: usize, const NU: usize>(
+    cost: &LsqCost<T, NX, NU>,
+    dt: T,
+    q: &mut [[T; NX]; NX],
+    s: &mut [[T; NX]; NU],
+    r: &mut [[T; NU]; NU],
+) {
+    for (o, v) in q.iter_mut().flatten().zip(cost.q.iter().flatten()) {
+        *o = *v * dt;
+    }
+    for (o, v) in s.iter_mut().flatten().zip(cost.s.iter().flatten()) {
+        *o = *v * dt;
+    }
+    for (o, v) in r.iter_mut().flatten().zip(cost.r.iter().flatten()) {
+        *o = *v * dt;
+    }
+}
+
 impl<T, M, I, B, const NX: usize, const NU: usize> RtiSolver<T, M, I, B, NX, NU>
 where
     T: Real,
@@ -535,12 +555,12 @@ where
             }
         }
         let dt = ocp.dt();
-        let mut q_dt = ocp.cost.q;
-        let mut s_dt = ocp.cost.s;
-        let mut r_dt = ocp.cost.r;
-        q_dt.iter_mut().flatten().for_each(|v| *v *= dt);
-        s_dt.iter_mut().flatten().for_each(|v| *v *= dt);
-        r_dt.iter_mut().flatten().for_each(|v| *v *= dt);
+        let (mut q_dt, mut s_dt, mut r_dt) = (
+            [[T::ZERO; NX]; NX],
+            [[T::ZERO; NX]; NU],
+            [[T::ZERO; NU]; NU],
+        );
+        scale_stage_weights(&ocp.cost, dt, &mut q_dt, &mut s_dt, &mut r_dt);
         buf.as_mut().iter_mut().for_each(|v| *v = T::ZERO);
         let u_safe = model.safe_input(&param);
         let mut s = Self {
@@ -607,6 +627,35 @@ where
     pub fn set_param(&mut self, p: M::Param) {
         self.param = p;
         self.prepared = false;
+    }
+
+    /// Replaces the cost weights (checked as [`LsqCost::validate`] does; on an error nothing
+    /// changes). They take effect at the next [`Self::prepare`], which must come before the next
+    /// feedback; the iterate is kept.
+    pub fn set_cost(&mut self, cost: &LsqCost<T, NX, NU>) -> Result<(), Error> {
+        cost.validate()?;
+        scale_stage_weights(
+            cost,
+            self.dt,
+            &mut self.q_dt,
+            &mut self.s_dt,
+            &mut self.r_dt,
+        );
+        self.ocp.cost = *cost;
+        self.prepared = false;
+        Ok(())
+    }
+
+    /// Replaces the input bounds (`u_min < u_max` in every component, no NaN; on an error nothing
+    /// changes). They take effect at the next [`Self::prepare`], which must come before the next
+    /// feedback; an iterate outside the new bounds is brought inside by the next QP.
+    pub fn set_input_bounds(&mut self, u_min: [T; NU], u_max: [T; NU]) -> Result<(), Error> {
+        validate_input_bounds(&u_min, &u_max)?;
+        self.ocp.u_min = u_min;
+        self.ocp.u_max = u_max;
+        self.warm_set = WarmSet::default();
+        self.prepared = false;
+        Ok(())
     }
 
     /// The model.
