@@ -172,7 +172,12 @@ fn the_pid_baselines_thrust_is_the_firmwares() {
         }
         let s = State {
             pos: [t.get(r, "x"), t.get(r, "y"), t.get(r, "z")],
-            quat: [t.get(r, "qw"), t.get(r, "qx"), t.get(r, "qy"), t.get(r, "qz")],
+            quat: [
+                t.get(r, "qw"),
+                t.get(r, "qx"),
+                t.get(r, "qy"),
+                t.get(r, "qz"),
+            ],
             vel: [t.get(r, "vx"), t.get(r, "vy"), t.get(r, "vz")],
             rates: [0.0; 3],
         };
