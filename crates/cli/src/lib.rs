@@ -113,8 +113,8 @@ pub enum Cmd {
     Sweep(campaign::SweepArgs),
     /// Combine the CSV files of sweep shards into the result of one unsharded sweep.
     SweepMerge(campaign::SweepMergeArgs),
-    /// The Crazyflie firmware's own code, compiled for the host from a checkout: check it,
-    /// record golden traces.
+    /// The Crazyflie firmware's own code, compiled for the host from a checkout: check it, fly
+    /// it in the loop, sweep it, record golden traces.
     Firmware(firmware::FirmwareArgs),
 }
 
@@ -211,9 +211,10 @@ pub struct SimArgs {
     /// Plant integration steps per control period (ideal plant).
     #[arg(long, value_name = "K", allow_negative_numbers = true, value_parser = config::whole(config::SUBSTEPS))]
     pub substeps: Option<usize>,
-    /// Plant: realistic (default; presets reference and paper: ideal) or ideal (the
-    /// controller's own model). The controller, vehicle, horizon and solver flags apply to the
-    /// ideal plant; the realistic plant flies the campaign's NMPC.
+    /// Plant: realistic (default; presets reference and paper: ideal), ideal (the controller's
+    /// own model) or firmware (realistic with the firmware's own code in the loop). The
+    /// controller, vehicle, horizon and solver flags apply to the ideal plant; the realistic and
+    /// firmware plants fly the campaign's NMPC.
     #[arg(long, value_enum)]
     pub plant: Option<PlantArg>,
     /// The crazyflie-firmware checkout of `--plant firmware` (after `make cf2_defconfig`;
