@@ -65,6 +65,10 @@ pub struct BenchArgs {
     pub obstacles: bool,
 }
 
+/// What the acados figures are.
+const ACADOS_SOURCE: &str =
+    "quoted from BENCHMARK.md (measured on another machine and day, not run here)";
+
 /// acados' median time per RTI step on the reference problem (BENCHMARK.md), microseconds.
 fn acados_median_us(n: usize) -> Option<f64> {
     match n {
@@ -89,6 +93,14 @@ const REFERENCE_PLANT: &str =
     "reference (rate model, RK4 x 10 per period, quaternion re-normalised)";
 
 fn fly(config: &NmpcConfig, scenario: &Scenario) -> Result<RunResult, CliError> {
+    fly_for(config, scenario, None)
+}
+
+fn fly_for(
+    config: &NmpcConfig,
+    scenario: &Scenario,
+    duration_s: Option<f64>,
+) -> Result<RunResult, CliError> {
     let mut ctl = NmpcController::new(config.clone())
         .map_err(|e| CliError::msg(format!("controller configuration: {e}")))?;
     let mut plant = RatePlant::new(&config.vehicle, scenario.initial, 10);
@@ -96,8 +108,22 @@ fn fly(config: &NmpcConfig, scenario: &Scenario) -> Result<RunResult, CliError> 
         &mut ctl,
         &mut plant,
         scenario,
-        &RunConfig { duration_s: None },
+        &RunConfig { duration_s },
     ))
+}
+
+/// The RMS position error as BENCHMARK.md's acados figures take it: at the control instants
+/// and the final state, 20 s after the start (201 points at N = 10). The run is one period
+/// longer, so that its last logged state is the one at 20 s.
+fn rmse_like_acados(config: &NmpcConfig, scenario: &Scenario) -> Result<(f64, usize), CliError> {
+    let r = fly_for(
+        config,
+        scenario,
+        Some(scenario.duration_s + config.period_s()),
+    )?;
+    let n = r.rows.len();
+    let ss: f64 = r.rows.iter().map(|x| x.pos_err_m().powi(2)).sum();
+    Ok(((ss / n.max(1) as f64).sqrt(), n))
 }
 
 #[derive(serde::Serialize)]
@@ -105,9 +131,16 @@ struct BenchReport {
     #[serde(flatten)]
     summary: Summary,
     reps: u32,
+    /// Where the acados figures come from: quoted from BENCHMARK.md (measured on another machine
+    /// and day), not run here; ratios against them are estimates.
+    acados_source: &'static str,
     acados_median_us: Option<f64>,
     speedup_vs_acados: Option<f64>,
     acados_helix_rmse_m: Option<f64>,
+    /// The position RMSE over the points acados' figure uses (the control instants and the final
+    /// state), and how many.
+    rmse_pos_like_acados_m: f64,
+    rmse_points_like_acados: usize,
     /// RTI step times with each step's least time over the repetitions: every repetition does
     /// the same work, so this takes out what the machine adds (interrupts, other processes).
     step_best_us: TimeStats,
@@ -240,8 +273,12 @@ pub fn cmd_bench(a: &BenchArgs, ctx: &mut Ctx<'_>) -> Result<(), CliError> {
     let acados = acados_median_us(n);
     let times: Vec<f64> = pooled.rows.iter().map(|r| r.stats.solve_us).collect();
     let step_best_us = per_step_best(&times, first.rows.len());
+    let (rmse_like, points_like) = rmse_like_acados(&config, &scenario)?;
     let report = BenchReport {
         step_best_us,
+        acados_source: ACADOS_SOURCE,
+        rmse_pos_like_acados_m: rmse_like,
+        rmse_points_like_acados: points_like,
         speedup_vs_acados: acados.map(|t| t / summary.metrics.solve_us.median),
         acados_median_us: acados,
         acados_helix_rmse_m: if a.scenario == BenchScenario::Helix {
@@ -320,17 +357,31 @@ pub fn cmd_bench(a: &BenchArgs, ctx: &mut Ctx<'_>) -> Result<(), CliError> {
         "  position RMSE {:.5} m (t >= 5 s: {:.6} m), failures {}",
         m.rmse_pos_m, m.rmse_pos_settled_m, m.failures
     );
+    let qp = report.summary.config.qp_method;
+    let _ = writeln!(
+        s,
+        "  QP: {qp}{}",
+        if qp == "condensed" {
+            " (full condensing and a dense interior point: acados' own configuration)"
+        } else {
+            " (acados' own configuration is --qp condensed: full condensing, dense interior point)"
+        }
+    );
     if let (Some(t), Some(sp)) = (report.acados_median_us, report.speedup_vs_acados) {
-        let _ = write!(s, "  acados: {t:.0} us per RTI step -> {sp:.2}x faster");
-        match report.acados_helix_rmse_m {
-            Some(r) => {
-                let _ = writeln!(
-                    s,
-                    "; acados helix RMSE {r:.5} m ({:+.2} %)",
-                    100.0 * (m.rmse_pos_m / r - 1.0)
-                );
-            }
-            None => s.push('\n'),
+        let _ = writeln!(
+            s,
+            "  acados, quoted from BENCHMARK.md (another machine and day, not run here): {t:.0} us \
+             per RTI step; this run's median is {sp:.2}x less (an estimate)"
+        );
+        if let Some(r) = report.acados_helix_rmse_m {
+            let _ = writeln!(
+                s,
+                "  helix RMSE over the {} points acados' figure uses (control instants and the final \
+                 state): {:.5} m, acados {r:.5} m ({:+.2} %)",
+                report.rmse_points_like_acados,
+                report.rmse_pos_like_acados_m,
+                100.0 * (report.rmse_pos_like_acados_m / r - 1.0)
+            );
         }
     }
     w(ctx.out, &s)

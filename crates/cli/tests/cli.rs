@@ -452,6 +452,19 @@ fn json_prints_the_summary_keys() {
     assert_eq!(b["config"]["warm_start"], "keep");
     let rmse = b["rmse_pos_m"].as_f64().expect("rmse");
     assert!((rmse / 0.01423 - 1.0).abs() < 0.01, "{rmse}");
+    // Like with like: over acados' 201 points (the control instants and the final state) the
+    // RMSE is acados' to the 4 digits BENCHMARK.md gives (measured 0.0142284 m).
+    assert_eq!(b["rmse_points_like_acados"], 201);
+    let like = b["rmse_pos_like_acados_m"]
+        .as_f64()
+        .expect("rmse like acados");
+    assert!((like - 0.01423).abs() < 5e-6, "{like}");
+    assert!(
+        b["acados_source"]
+            .as_str()
+            .is_some_and(|s| s.contains("quoted from BENCHMARK.md") && s.contains("not run here")),
+        "{b}"
+    );
 }
 
 #[test]
