@@ -281,27 +281,10 @@ fn su_files(dir: &Path, out: &mut Vec<PathBuf>) {
 }
 
 fn commit_of(dir: &Path) -> String {
-    let git = |args: &[&str]| {
-        Command::new("git")
-            .arg("-C")
-            .arg(dir)
-            .args(args)
-            .output()
-            .ok()
-            .filter(|o| o.status.success())
-            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
-    };
-    let Some(c) = git(&["rev-parse", "--short=8", "HEAD"]) else {
-        return "unknown (not a git checkout)".into();
-    };
-    let modified = git(&[
-        "status",
-        "--porcelain",
-        "--untracked-files=no",
-        "--ignore-submodules",
-    ])
-    .is_some_and(|s| !s.is_empty());
-    if modified { format!("{c}+modified") } else { c }
+    match nanompc_cfsil::tree::git_state(dir) {
+        (Some(c), modified) => format!("{}{}", &c[..8], if modified { "+modified" } else { "" }),
+        (None, _) => "unknown (not a git checkout)".into(),
+    }
 }
 
 fn signed(v: i64) -> String {

@@ -107,41 +107,6 @@ void nsil_constants(double out[12])
   out[11] = POSITION_RATE;
 }
 
-/* The rate-loop gains of this checkout's platform defaults, in this order: roll kp ki kd ilimit,
- * pitch kp ki kd ilimit, yaw kp ki kd ilimit, then yaw attitude kp ki kd ilimit. */
-void nsil_rate_gains(double out[16])
-{
-  const double v[16] = {
-    PID_ROLL_RATE_KP, PID_ROLL_RATE_KI, PID_ROLL_RATE_KD, PID_ROLL_RATE_INTEGRATION_LIMIT,
-    PID_PITCH_RATE_KP, PID_PITCH_RATE_KI, PID_PITCH_RATE_KD, PID_PITCH_RATE_INTEGRATION_LIMIT,
-    PID_YAW_RATE_KP, PID_YAW_RATE_KI, PID_YAW_RATE_KD, PID_YAW_RATE_INTEGRATION_LIMIT,
-    PID_YAW_KP, PID_YAW_KI, PID_YAW_KD, PID_YAW_INTEGRATION_LIMIT,
-  };
-  memcpy(out, v, sizeof(v));
-}
-
-/* One PID axis (pid.c): storage is the caller's, nsil_pid_size() bytes, 8-byte aligned. */
-size_t nsil_pid_size(void) { return sizeof(PidObject); }
-
-void nsil_pid_init(void *p, float kp, float ki, float kd, float kff, float dt, float sampling_hz,
-                   float cutoff_hz, int enable_d_filter, float i_limit, float output_limit)
-{
-  PidObject *pid = (PidObject *)p;
-  memset(pid, 0, sizeof(*pid));
-  pidInit(pid, 0.0f, kp, ki, kd, kff, dt, sampling_hz, cutoff_hz, enable_d_filter != 0);
-  pidSetIntegralLimit(pid, i_limit);
-  pid->outputLimit = output_limit;
-}
-
-void nsil_pid_reset(void *p, float actual) { pidReset((PidObject *)p, actual); }
-
-float nsil_pid_update(void *p, float desired, float measured, int is_yaw_angle)
-{
-  PidObject *pid = (PidObject *)p;
-  pidSetDesired(pid, desired);
-  return pidUpdate(pid, measured, is_yaw_angle != 0);
-}
-
 /* The 2nd-order low-pass (filter.c), as the sensor drivers use it on the gyro. */
 size_t nsil_lpf2p_size(void) { return sizeof(lpf2pData); }
 

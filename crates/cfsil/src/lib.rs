@@ -9,7 +9,6 @@
 //! Nothing of the firmware is part of nanompc.
 //!
 //! What the library gives:
-//! - [`Pid`]: one `PidObject` axis of `pid.c`;
 //! - [`Lpf2p`]: the 2nd-order low-pass of `filter.c` (the gyro's, at 1 kHz and 80 Hz);
 //! - [`Firmware::controller_init`] / [`Firmware::controller`]: the PID, Mellinger, Brescianini
 //!   and Lee controllers, one instance each per loaded library;
@@ -195,10 +194,6 @@ type FnSize = unsafe extern "C" fn() -> usize;
 #[derive(Clone, Copy)]
 struct Api {
     assert_count: unsafe extern "C" fn(*mut *const std::ffi::c_char) -> u32,
-    pid_size: FnSize,
-    pid_init: unsafe extern "C" fn(*mut u8, f32, f32, f32, f32, f32, f32, f32, i32, f32, f32),
-    pid_reset: unsafe extern "C" fn(*mut u8, f32),
-    pid_update: unsafe extern "C" fn(*mut u8, f32, f32, i32) -> f32,
     lpf2p_size: FnSize,
     lpf2p_init: unsafe extern "C" fn(*mut u8, f32, f32),
     lpf2p_apply: unsafe extern "C" fn(*mut u8, f32) -> f32,
@@ -324,10 +319,6 @@ impl Firmware {
         unsafe { consts(c.as_mut_ptr()) };
         let api = Api {
             assert_count: sym!("nsil_assert_count"),
-            pid_size: sym!("nsil_pid_size"),
-            pid_init: sym!("nsil_pid_init"),
-            pid_reset: sym!("nsil_pid_reset"),
-            pid_update: sym!("nsil_pid_update"),
             lpf2p_size: sym!("nsil_lpf2p_size"),
             lpf2p_init: sym!("nsil_lpf2p_init"),
             lpf2p_apply: sym!("nsil_lpf2p_apply"),
@@ -391,31 +382,6 @@ impl Firmware {
                 .into_owned()
         };
         (n, s)
-    }
-
-    /// A new PID axis (`pidInit`, then the integral and output limits; 0 means none, as in
-    /// the firmware).
-    pub fn pid(&self, g: PidGains) -> Pid<'_> {
-        // SAFETY: returns sizeof(PidObject).
-        let n = unsafe { (self.api.pid_size)() };
-        let mut mem = vec![0u64; n.div_ceil(8)];
-        // SAFETY: `mem` holds at least sizeof(PidObject) bytes, 8-byte aligned.
-        unsafe {
-            (self.api.pid_init)(
-                mem.as_mut_ptr().cast(),
-                g.kp,
-                g.ki,
-                g.kd,
-                g.kff,
-                g.dt_s,
-                g.sampling_hz,
-                g.cutoff_hz,
-                i32::from(g.d_filter),
-                g.i_limit,
-                g.output_limit,
-            )
-        };
-        Pid { fw: self, mem }
     }
 
     /// A new 2nd-order low-pass at `sample_hz` with cut-off `cutoff_hz`.
@@ -539,59 +505,6 @@ impl Firmware {
     pub fn kalman_resets(&self) -> u32 {
         // SAFETY: no arguments.
         unsafe { (self.api.kalman_resets)() }
-    }
-}
-
-/// Gains and settings of one `PidObject`.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct PidGains {
-    /// Proportional gain.
-    pub kp: f32,
-    /// Integral gain.
-    pub ki: f32,
-    /// Derivative gain.
-    pub kd: f32,
-    /// Feed-forward gain.
-    pub kff: f32,
-    /// Update period (s).
-    pub dt_s: f32,
-    /// Sampling rate of the derivative filter (Hz).
-    pub sampling_hz: f32,
-    /// Cut-off of the derivative filter (Hz).
-    pub cutoff_hz: f32,
-    /// Whether the derivative is filtered.
-    pub d_filter: bool,
-    /// Integral limit (0: none).
-    pub i_limit: f32,
-    /// Output limit (0: none).
-    pub output_limit: f32,
-}
-
-/// One `PidObject` of the firmware.
-#[derive(Debug)]
-pub struct Pid<'a> {
-    fw: &'a Firmware,
-    mem: Vec<u64>,
-}
-
-impl Pid<'_> {
-    /// `pidSetDesired` then `pidUpdate`.
-    pub fn update(&mut self, desired: f32, measured: f32, is_yaw_angle: bool) -> f32 {
-        // SAFETY: `mem` is an initialised PidObject.
-        unsafe {
-            (self.fw.api.pid_update)(
-                self.mem.as_mut_ptr().cast(),
-                desired,
-                measured,
-                i32::from(is_yaw_angle),
-            )
-        }
-    }
-
-    /// `pidReset`.
-    pub fn reset(&mut self, actual: f32) {
-        // SAFETY: `mem` is an initialised PidObject.
-        unsafe { (self.fw.api.pid_reset)(self.mem.as_mut_ptr().cast(), actual) }
     }
 }
 

@@ -21,8 +21,8 @@
 //! The estimate the plant reports to the host's controller is the Kalman filter's.
 
 use crate::{ControllerKind, Firmware, Measurements};
-use nanompc_cf::convert::{RateCommand, rate_setpoint};
-use nanompc_cf::types::{Control, SensorData, Setpoint, State as FwState, mode};
+use nanompc_cf::convert::{FullState, RateCommand, full_state_setpoint, rate_setpoint};
+use nanompc_cf::types::{Control, SensorData, Setpoint, State as FwState};
 use nanompc_sim::disturbance::{Rng, streams};
 use nanompc_sim::plant::State;
 use nanompc_sim::plant13::{Stabilizer, StabilizerInput};
@@ -178,39 +178,22 @@ impl FirmwareStabilizer {
                     c.rates_rad_s[1] as f32,
                     c.rates_rad_s[2] as f32,
                 ];
+                // The plant hands on a finite command (non-finite parts zeroed).
                 let mut sp = rate_setpoint(&Setpoint::default(), &RateCommand::from_input(&u));
-                if !u.iter().all(|v| v.is_finite()) {
-                    sp.thrust = 0.0;
-                }
                 sp.timestamp = i.tick as u32;
                 sp
             }
             Commander::Onboard { reference, .. } | Commander::OutOfTree { reference, .. } => {
                 let r = reference.sample(i.t_s);
-                let mut sp = Setpoint {
-                    timestamp: i.tick as u32,
-                    ..Setpoint::default()
-                };
-                let v3 = |a: [f64; 3]| nanompc_cf::types::Vec3 {
-                    timestamp: i.tick as u32,
-                    x: a[0] as f32,
-                    y: a[1] as f32,
-                    z: a[2] as f32,
-                };
-                sp.position = v3(r.pos);
-                sp.velocity = v3(r.vel);
-                sp.acceleration = v3(r.acc);
-                sp.jerk = v3(r.jerk);
-                sp.attitude.yaw = r.yaw.to_degrees() as f32;
-                sp.attitude_rate.yaw = r.yaw_rate.to_degrees() as f32;
-                sp.mode.x = mode::ABS;
-                sp.mode.y = mode::ABS;
-                sp.mode.z = mode::ABS;
-                sp.mode.roll = mode::DISABLE;
-                sp.mode.pitch = mode::DISABLE;
-                sp.mode.yaw = mode::ABS;
-                sp.mode.quat = mode::DISABLE;
-                sp
+                let f = |a: [f64; 3]| a.map(|v| v as f32);
+                full_state_setpoint(
+                    i.tick as u32,
+                    &FullState {
+                        pva_j: [f(r.pos), f(r.vel), f(r.acc), f(r.jerk)],
+                        yaw_deg: r.yaw.to_degrees() as f32,
+                        yaw_rate_deg_s: r.yaw_rate.to_degrees() as f32,
+                    },
+                )
             }
         }
     }

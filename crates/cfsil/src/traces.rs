@@ -17,8 +17,8 @@
 //! - `constants.csv`: the platform's thrust limits, motor curve and rates.
 
 use crate::{ControllerKind, Firmware};
-use nanompc_cf::convert::{RateCommand, rate_setpoint};
-use nanompc_cf::types::{Control, SensorData, Setpoint, State, control_mode, mode};
+use nanompc_cf::convert::{FullState, RateCommand, full_state_setpoint, rate_setpoint};
+use nanompc_cf::types::{Control, SensorData, Setpoint, State, control_mode};
 use std::fmt::Write as _;
 
 /// The command that regenerates the traces.
@@ -297,7 +297,8 @@ fn position_states() -> Vec<(State, SensorData)> {
 
 /// A position controller's trace (`controllerPid`, or `controllerMellinger`) on the state
 /// sequence of [`position_states`] with high-level-commander-like setpoints (position, yaw).
-fn position_trace(fw: &mut Firmware, kind: ControllerKind, name: &'static str) -> Trace {
+fn position_trace(fw: &mut Firmware, kind: ControllerKind, file: &'static str) -> Trace {
+    let name = file.trim_end_matches(".csv");
     fw.controller_init(kind);
     let mut s = header(
         fw,
@@ -344,18 +345,14 @@ fn position_trace(fw: &mut Firmware, kind: ControllerKind, name: &'static str) -
     for (k, (st, se)) in position_states().iter().enumerate() {
         let k = k as u32;
         let (p, yaw) = position_setpoint(k);
-        let mut sp = Setpoint {
-            timestamp: k,
-            ..Setpoint::default()
-        };
-        sp.position.x = p[0];
-        sp.position.y = p[1];
-        sp.position.z = p[2];
-        sp.attitude.yaw = yaw;
-        sp.mode.x = mode::ABS;
-        sp.mode.y = mode::ABS;
-        sp.mode.z = mode::ABS;
-        sp.mode.yaw = mode::ABS;
+        let sp = full_state_setpoint(
+            k,
+            &FullState {
+                pva_j: [p, [0.0; 3], [0.0; 3], [0.0; 3]],
+                yaw_deg: yaw,
+                yaw_rate_deg_s: 0.0,
+            },
+        );
         fw.controller(kind, &mut control, &sp, se, st, k);
         // SAFETY: both controllers write the legacy member (control_mode LEGACY).
         let l = unsafe { control.u.legacy };
@@ -390,11 +387,7 @@ fn position_trace(fw: &mut Firmware, kind: ControllerKind, name: &'static str) -
         );
     }
     Trace {
-        name: if name == "position_pid" {
-            "position_pid.csv"
-        } else {
-            "mellinger.csv"
-        },
+        name: file,
         text: s,
     }
 }
@@ -435,8 +428,8 @@ pub fn record(fw: &mut Firmware) -> Vec<Trace> {
     vec![
         gyro_lpf(fw),
         rate_loop(fw),
-        position_trace(fw, ControllerKind::Pid, "position_pid"),
-        position_trace(fw, ControllerKind::Mellinger, "mellinger"),
+        position_trace(fw, ControllerKind::Pid, "position_pid.csv"),
+        position_trace(fw, ControllerKind::Mellinger, "mellinger.csv"),
         constants(fw),
     ]
 }

@@ -76,25 +76,7 @@ impl FirmwareTree {
                 dir: dir.to_path_buf(),
             });
         }
-        let git = |args: &[&str]| -> Option<String> {
-            let out = std::process::Command::new("git")
-                .arg("-C")
-                .arg(dir)
-                .args(args)
-                .output()
-                .ok()?;
-            out.status
-                .success()
-                .then(|| String::from_utf8_lossy(&out.stdout).trim().to_string())
-        };
-        let commit = git(&["rev-parse", "HEAD"]).filter(|c| c.len() == 40);
-        let modified = git(&[
-            "status",
-            "--porcelain",
-            "--untracked-files=no",
-            "--ignore-submodules=all",
-        ])
-        .is_some_and(|s| !s.is_empty());
+        let (commit, modified) = git_state(dir);
         Ok(Self {
             dir: dir.to_path_buf(),
             commit,
@@ -114,4 +96,30 @@ impl FirmwareTree {
             None => "unknown".into(),
         }
     }
+}
+
+/// The commit of the git work tree at `dir` (40 hex digits; None outside git) and whether the
+/// firmware's own tracked files have changes (the vendor submodules are not looked at).
+pub fn git_state(dir: &Path) -> (Option<String>, bool) {
+    let git = |args: &[&str]| -> Option<String> {
+        let out = std::process::Command::new("git")
+            .arg("-C")
+            .arg(dir)
+            .args(args)
+            .output()
+            .ok()?;
+        out.status
+            .success()
+            .then(|| String::from_utf8_lossy(&out.stdout).trim().to_string())
+    };
+    let commit = git(&["rev-parse", "HEAD"]).filter(|c| c.len() == 40);
+    let modified = commit.is_some()
+        && git(&[
+            "status",
+            "--porcelain",
+            "--untracked-files=no",
+            "--ignore-submodules=all",
+        ])
+        .is_some_and(|s| !s.is_empty());
+    (commit, modified)
 }

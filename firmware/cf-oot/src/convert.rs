@@ -76,6 +76,47 @@ pub fn rate_setpoint(base: &Setpoint, cmd: &RateCommand) -> Setpoint {
     sp
 }
 
+/// One sample of a reference as the high-level commander sends it (`crtp_commander_high_level.c`):
+/// position, velocity, acceleration (m, m/s, m/s^2) and jerk, the yaw and yaw rate in deg and
+/// deg/s; x, y, z and yaw in absolute mode, roll and pitch disabled.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FullState {
+    /// Position, velocity, acceleration, jerk (world frame).
+    pub pva_j: [[f32; 3]; 4],
+    /// Yaw in deg.
+    pub yaw_deg: f32,
+    /// Yaw rate in deg/s.
+    pub yaw_rate_deg_s: f32,
+}
+
+/// The high-level commander's full-state setpoint of `r`, stamped `timestamp`.
+pub fn full_state_setpoint(timestamp: u32, r: &FullState) -> Setpoint {
+    let v3 = |a: [f32; 3]| crate::types::Vec3 {
+        timestamp,
+        x: a[0],
+        y: a[1],
+        z: a[2],
+    };
+    let mut sp = Setpoint {
+        timestamp,
+        position: v3(r.pva_j[0]),
+        velocity: v3(r.pva_j[1]),
+        acceleration: v3(r.pva_j[2]),
+        jerk: v3(r.pva_j[3]),
+        ..Setpoint::default()
+    };
+    sp.attitude.yaw = r.yaw_deg;
+    sp.attitude_rate.yaw = r.yaw_rate_deg_s;
+    sp.mode.x = mode::ABS;
+    sp.mode.y = mode::ABS;
+    sp.mode.z = mode::ABS;
+    sp.mode.roll = mode::DISABLE;
+    sp.mode.pitch = mode::DISABLE;
+    sp.mode.yaw = mode::ABS;
+    sp.mode.quat = mode::DISABLE;
+    sp
+}
+
 /// The fallback setpoint: level attitude (roll = pitch = 0 in absolute mode), zero yaw rate, x, y,
 /// z disabled and the given thrust (hover, or 0 for motors off). The same shape as the
 /// supervisor's level-out setpoint.
