@@ -221,9 +221,14 @@ where
     T: Real,
     C: PathConstraints<T, NX, NU>,
 {
-    Dims::new(NX, NU, ocp.n)
+    let d = Dims::new(NX, NU, ocp.n)
         .with_method(settings.qp_method)
-        .with_rows(constraints.rows())
+        .with_rows(constraints.rows());
+    if settings.active_set_scratch {
+        d
+    } else {
+        d.without_active_set()
+    }
 }
 
 /// The stage weights `Q`, `S`, `R` of `cost` scaled by the interval `dt` (the stage terms of the

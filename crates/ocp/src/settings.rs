@@ -93,6 +93,12 @@ pub struct SolverSettings<T> {
     /// ignored) or with the interior point (`false`). QPs with path constraints always try the
     /// active-set method first.
     pub active_set_bounds: bool,
+    /// Whether the buffer holds the dual active-set method's scratch (`true`, the default).
+    /// Without it every QP that would try the active-set method goes to the interior point
+    /// (each counted in [`crate::qp::Fallbacks`] with `ActiveSetError::Dimension`), and the
+    /// buffer is `active_set_len(N NU, (N + 1) nc)` numbers shorter: 6,736 plus 56 per row in
+    /// `f32` at N = 10 with 4 inputs, what a microcontroller with path constraints cannot spare.
+    pub active_set_scratch: bool,
 }
 
 impl<T: Real> Default for SolverSettings<T> {
@@ -105,6 +111,7 @@ impl<T: Real> Default for SolverSettings<T> {
             qp_method: QpMethod::Auto,
             check_unconstrained_kkt: false,
             active_set_bounds: true,
+            active_set_scratch: true,
         }
     }
 }

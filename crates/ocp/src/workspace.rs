@@ -36,6 +36,9 @@ pub struct Dims {
     pub nc: usize,
     /// QP method, resolved for `n`.
     pub method: QpMethod,
+    /// Whether the buffer holds the dual active-set method's scratch
+    /// ([`crate::SolverSettings::active_set_scratch`]).
+    pub active_set: bool,
 }
 
 /// The blocks of the buffer, in the order they are laid out (see [`Dims::block_len`]).
@@ -158,6 +161,7 @@ impl Dims {
             n,
             nc: 0,
             method: QpMethod::Auto.resolve(n),
+            active_set: true,
         }
     }
 
@@ -170,6 +174,12 @@ impl Dims {
     /// With `nc` path-constraint rows per stage.
     pub const fn with_rows(mut self, nc: usize) -> Self {
         self.nc = nc;
+        self
+    }
+
+    /// Without the dual active-set method's scratch (its QPs go to the interior point).
+    pub const fn without_active_set(mut self) -> Self {
+        self.active_set = false;
         self
     }
 
@@ -223,7 +233,9 @@ impl Dims {
             | Block::RowVal => m,
             Block::RowSoft => soft_rows_len(m),
             // Without rows the active-set scratch serves the bound-constrained QPs (feature).
-            Block::ActiveSet if rows || cfg!(feature = "active-set") => active_set_len(nv, m),
+            Block::ActiveSet if self.active_set && (rows || cfg!(feature = "active-set")) => {
+                active_set_len(nv, m)
+            }
             Block::ActiveSet => 0,
             Block::RowG if dense_rows => m * nv,
             Block::RowHw if dense_rows => packed_len(nv),
@@ -473,6 +485,26 @@ pub(crate) fn views<'a, 'l, T, const NX: usize, const NU: usize>(
 mod tests {
     use super::*;
     use crate::qp::riccati::riccati_len;
+
+    #[test]
+    fn without_the_active_set_the_buffer_is_its_scratch_shorter() {
+        for nc in [0, 1, 6] {
+            let d = Dims::new(10, 4, 10)
+                .with_method(QpMethod::Riccati)
+                .with_rows(nc);
+            let lean = d.without_active_set();
+            assert_eq!(lean.block_len(Block::ActiveSet), 0);
+            assert_eq!(
+                d.buffer_len() - lean.buffer_len(),
+                d.block_len(Block::ActiveSet)
+            );
+        }
+        // 6 rows per stage at N = 10: 6,736 + 56 per row, 66 rows.
+        let d = Dims::new(10, 4, 10)
+            .with_method(QpMethod::Riccati)
+            .with_rows(6);
+        assert_eq!(d.block_len(Block::ActiveSet), 6_736 + 56 * 66);
+    }
 
     #[test]
     fn every_block_is_carved_where_the_layout_puts_it() {

@@ -186,32 +186,14 @@ impl<T: Real> QuadConstraints<T> {
 
     fn eval_row<S: Scalar<T>>(&self, i: usize, t: T, x: &[S; NX], _u: &[S; NU]) -> S {
         match i {
-            0 => S::cst(self.z_min.unwrap_or(T::ZERO)) - x[2],
+            0 => floor_row(self.z_min.unwrap_or(T::ZERO), x),
             1 => {
                 let vm = self.v_max.unwrap_or(T::ONE);
                 let v2 = x[7] * x[7] + x[8] * x[8] + x[9] * x[9];
                 (v2 - vm * vm) / (T::of(2.0) * vm)
             }
-            2 => {
-                let (qw, qx, qy, qz) = (x[3], x[4], x[5], x[6]);
-                let n2 = qw * qw + qx * qx + qy * qy + qz * qz;
-                let r33 = (qw * qw - qx * qx - qy * qy + qz * qz) / n2;
-                S::cst(self.cos_tilt_max.unwrap_or(-T::ONE)) - r33
-            }
-            i if i < 3 + MAX_OBSTACLES => {
-                let o = &self.obstacles[i - 3];
-                let c = o.center_at(t);
-                let dx = x[0] - c[0];
-                let dy = x[1] - c[1];
-                let mut d2 = dx * dx + dy * dy;
-                if o.shape == Shape::Sphere {
-                    let dz = x[2] - c[2];
-                    d2 = d2 + dz * dz;
-                }
-                // A tiny floor keeps the gradient finite at the centre.
-                let d = (d2 + T::of(1e-8)).sqrt();
-                S::cst(o.radius + self.margin_m) - d
-            }
+            2 => tilt_row(self.cos_tilt_max.unwrap_or(-T::ONE), x),
+            i if i < 3 + MAX_OBSTACLES => obstacle_row(&self.obstacles[i - 3], self.margin_m, t, x),
             i => {
                 let w = &self.walls[i - 3 - MAX_OBSTACLES];
                 let mut d = S::cst(T::ZERO);
@@ -222,6 +204,39 @@ impl<T: Real> QuadConstraints<T> {
             }
         }
     }
+}
+
+/// The altitude floor's row `z_min - z` (row 0 of [`QuadConstraints`]; also the onboard
+/// controller's).
+#[inline]
+pub fn floor_row<T: Real, S: Scalar<T>>(z_min: T, x: &[S; NX]) -> S {
+    S::cst(z_min) - x[2]
+}
+
+/// The tilt limit's row `cos(tilt_max) - R_33(q)`, with the quaternion normalised inside.
+#[inline]
+pub fn tilt_row<T: Real, S: Scalar<T>>(cos_tilt_max: T, x: &[S; NX]) -> S {
+    let (qw, qx, qy, qz) = (x[3], x[4], x[5], x[6]);
+    let n2 = qw * qw + qx * qx + qy * qy + qz * qz;
+    let r33 = (qw * qw - qx * qx - qy * qy + qz * qz) / n2;
+    S::cst(cos_tilt_max) - r33
+}
+
+/// The keep-out row of obstacle `o`, `radius + margin - distance(p, centre(t))`: the distance in
+/// the horizontal plane for a cylinder, in space for a sphere, `t` s after the obstacle's time.
+#[inline]
+pub fn obstacle_row<T: Real, S: Scalar<T>>(o: &Obstacle<T>, margin_m: T, t: T, x: &[S; NX]) -> S {
+    let c = o.center_at(t);
+    let dx = x[0] - c[0];
+    let dy = x[1] - c[1];
+    let mut d2 = dx * dx + dy * dy;
+    if o.shape == Shape::Sphere {
+        let dz = x[2] - c[2];
+        d2 = d2 + dz * dz;
+    }
+    // A tiny floor keeps the gradient finite at the centre.
+    let d = (d2 + T::of(1e-8)).sqrt();
+    S::cst(o.radius + margin_m) - d
 }
 
 impl<T: Real> Default for QuadConstraints<T> {

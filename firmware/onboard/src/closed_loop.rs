@@ -10,7 +10,8 @@ use crate::config::OnboardConfig;
 use crate::controller::OnboardNmpc;
 use crate::plant::RatePlantF32;
 use crate::reference::{Helix, Hover, Reference, StageRef};
-use nanompc_quad::NX;
+use nanompc_ocp::PathConstraints;
+use nanompc_quad::{NU, NX};
 
 /// A target's instruments.
 pub trait Probe {
@@ -115,8 +116,8 @@ pub struct LoopResult {
 /// Flies `scenario` for `steps` control periods with `ctrl` (freshly built, not yet
 /// initialised) against the reference plant of `cfg`'s vehicle. `overhead` is the probe's cost of
 /// one `count()`, subtracted from every span.
-pub fn run<B, P, F>(
-    ctrl: &mut OnboardNmpc<B>,
+pub fn run<B, C, P, F>(
+    ctrl: &mut OnboardNmpc<B, C>,
     cfg: &OnboardConfig,
     scenario: Scenario,
     steps: usize,
@@ -126,6 +127,7 @@ pub fn run<B, P, F>(
 ) -> LoopResult
 where
     B: AsMut<[f32]> + AsRef<[f32]>,
+    C: PathConstraints<f32, NX, NU>,
     P: Probe,
     F: FnMut(usize, &StepCost),
 {
@@ -183,8 +185,8 @@ where
 /// Never inlined, so that its stack (and everything it calls) lies below the caller's frame,
 /// where [`Probe::stack_begin`] painted.
 #[inline(never)]
-pub fn controller_step<B, P, R>(
-    ctrl: &mut OnboardNmpc<B>,
+pub fn controller_step<B, C, P, R>(
+    ctrl: &mut OnboardNmpc<B, C>,
     t: f32,
     reference: &R,
     x: &[f32; NX],
@@ -193,6 +195,7 @@ pub fn controller_step<B, P, R>(
 ) -> StepCost
 where
     B: AsMut<[f32]> + AsRef<[f32]>,
+    C: PathConstraints<f32, NX, NU>,
     P: Probe,
     R: Reference,
 {

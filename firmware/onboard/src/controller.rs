@@ -6,20 +6,27 @@
 //! time and nothing is allocated.
 
 use crate::config::OnboardConfig;
+use crate::constraints::{OnboardConstraints, OnboardLimits};
 use crate::reference::{Reference, yaw_quaternion};
 use nanompc_ocp::ocp::validate_input_bounds;
-use nanompc_ocp::{Error, QpMethod, RtiSolver, SolveInfo, SolverSettings, WarmStart};
+use nanompc_ocp::{
+    Dims, Error, NoConstraints, PathConstraints, QpMethod, RtiSolver, SolveInfo, SolverSettings,
+    WarmStart,
+};
 use nanompc_quad::mpc::{self, MpcSettings, MpcVehicle};
-use nanompc_quad::{NU, NX, RateErk, RateModel};
+use nanompc_quad::{NU, NX, Obstacle, RateErk, RateModel};
 
 /// The solver type on the MCU: `f32`, the rate model, classic RK4 with the rate model's
-/// structure-exploiting sensitivities ([`RateErk`], as the host simulator uses by default).
-pub type RtiF32<B> = RtiSolver<f32, RateModel, RateErk<f32>, B, NX, NU>;
+/// structure-exploiting sensitivities ([`RateErk`], as the host simulator uses by default), and
+/// path constraints `C` (none by default; [`OnboardConstraints`] for the floor, the tilt and the
+/// obstacles).
+pub type RtiF32<B, C = NoConstraints> = RtiSolver<f32, RateModel, RateErk<f32>, B, NX, NU, C>;
 
-/// The NMPC controller.
+/// The NMPC controller, without path constraints (`C = NoConstraints`) or with the onboard rows
+/// (`C = OnboardConstraints`: [`OnboardNmpc::with_constraints`]).
 #[derive(Debug)]
-pub struct OnboardNmpc<B: AsMut<[f32]> + AsRef<[f32]>> {
-    solver: RtiF32<B>,
+pub struct OnboardNmpc<B: AsMut<[f32]> + AsRef<[f32]>, C = NoConstraints> {
+    solver: RtiF32<B, C>,
     hover_n: f32,
     dt_s: f32,
     rk_steps: usize,
@@ -35,13 +42,69 @@ impl<B: AsMut<[f32]> + AsRef<[f32]>> OnboardNmpc<B> {
     /// Builds the controller for `cfg` over `buf` (at least [`Self::buffer_len`]`(cfg.horizon)`).
     pub fn new(cfg: &OnboardConfig, buf: B) -> Result<Self, Error> {
         let solver = mpc::builder(&cfg.vehicle(), &cfg.mpc_settings())?.build(buf)?;
-        Ok(Self {
+        Ok(Self::of_solver(solver, cfg))
+    }
+}
+
+/// The constrained controller: `R` rows per stage (up to
+/// [`crate::constraints::MAX_OBSTACLES`] obstacles, the floor and the tilt limit), every QP with
+/// a row switched on solved by the interior point (the buffer leaves the active-set method's
+/// scratch out: [`SolverSettings::active_set_scratch`]; use [`OnboardConfig::constrained`]'s
+/// tolerance).
+impl<B: AsMut<[f32]> + AsRef<[f32]>, const R: usize> OnboardNmpc<B, OnboardConstraints<R>> {
+    /// Numbers of `f32` the buffer of the constrained controller needs for horizon `n`.
+    pub const fn constrained_buffer_len(n: usize) -> usize {
+        Dims::new(NX, NU, n)
+            .with_method(QpMethod::Auto)
+            .with_rows(R)
+            .without_active_set()
+            .buffer_len()
+    }
+
+    /// Builds the constrained controller for `cfg` and `limits` over `buf` (at least
+    /// [`Self::constrained_buffer_len`]`(cfg.horizon)`), with no obstacle yet.
+    pub fn with_constraints(
+        cfg: &OnboardConfig,
+        limits: &OnboardLimits,
+        buf: B,
+    ) -> Result<Self, Error> {
+        limits.validate().map_err(Error::InvalidSettings)?;
+        let mut settings = cfg.mpc_settings().solver_settings();
+        settings.active_set_scratch = false;
+        let solver = mpc::builder(&cfg.vehicle(), &cfg.mpc_settings())?
+            .settings(settings)
+            .constraints(OnboardConstraints::new(*limits))
+            .build(buf)?;
+        Ok(Self::of_solver(solver, cfg))
+    }
+
+    /// Replaces the obstacles (centres at the current instant) for the vehicle at `pos`: checked
+    /// as a set, and on an error the set in force is kept (see
+    /// [`OnboardConstraints::set_obstacles`]). Returns the obstacle rows switched on; takes
+    /// effect at the next [`Self::prepare`].
+    pub fn set_obstacles(
+        &mut self,
+        pos: &[f32; 3],
+        obstacles: &[Obstacle<f32>],
+    ) -> Result<usize, crate::constraints::ObstacleError> {
+        self.solver.constraints_mut().set_obstacles(pos, obstacles)
+    }
+
+    /// The rows and the obstacles in force.
+    pub fn constraints(&self) -> &OnboardConstraints<R> {
+        self.solver.constraints()
+    }
+}
+
+impl<B: AsMut<[f32]> + AsRef<[f32]>, C: PathConstraints<f32, NX, NU>> OnboardNmpc<B, C> {
+    fn of_solver(solver: RtiF32<B, C>, cfg: &OnboardConfig) -> Self {
+        Self {
             solver,
             hover_n: cfg.hover_thrust_n(),
             dt_s: cfg.dt_s(),
             rk_steps: cfg.rk_steps,
             initialized: false,
-        })
+        }
     }
 
     /// Changes the weights (`w_stage`, `w_terminal`), the input bounds (`thrust_min_n`,
@@ -93,7 +156,7 @@ impl<B: AsMut<[f32]> + AsRef<[f32]>> OnboardNmpc<B> {
     }
 
     /// The engine's solver.
-    pub fn solver(&self) -> &RtiF32<B> {
+    pub fn solver(&self) -> &RtiF32<B, C> {
         &self.solver
     }
 

@@ -5,11 +5,15 @@
 //!
 //! - [`config`]: the reference problem of BENCHMARK.md (and the Crazyflie's variant) as `f32`
 //!   constants folded at compile time.
+//! - [`constraints`]: the floor, the tilt limit and up to four obstacle rows in `f32`, with the
+//!   obstacles set (and checked) at run time.
 //! - [`controller`]: [`OnboardNmpc`], the RTI solver on the rate model with RK4, over a buffer the
 //!   caller owns (a `static` array on the MCU), and the stage references it is given.
 //! - [`reference`]: what the controller tracks: hover, the reference helix (in `f32`), a
 //!   setpoint extrapolated over the horizon, and a piecewise polynomial trajectory in the
 //!   firmware's `poly4d` layout.
+//! - [`obstacle_loop`]: the host's `pillar` scenario in `f32` for the constrained controller,
+//!   with the clearance measured every 5 ms.
 //! - [`plant`] and [`closed_loop`]: the reference plant in `f32` and the closed loop that the
 //!   emulator programs (firmware/qemu) and the host tests run, instrumented through a [`Probe`]
 //!   (instruction counter, stack painting) that each target supplies.
@@ -23,12 +27,15 @@
 
 pub mod closed_loop;
 pub mod config;
+pub mod constraints;
 pub mod controller;
+pub mod obstacle_loop;
 pub mod plant;
 pub mod reference;
 
 pub use closed_loop::{LoopResult, Probe, Scenario, StepCost};
 pub use config::OnboardConfig;
+pub use constraints::{OnboardConstraints, OnboardLimits};
 pub use controller::{OnboardNmpc, RtiF32};
 pub use nanompc_quad::{NU, NX};
 pub use reference::{Reference, StageRef};
