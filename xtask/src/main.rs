@@ -22,6 +22,7 @@
 
 mod archive;
 mod cfoot;
+mod constrained;
 mod cycles;
 mod elf;
 mod firmware;
@@ -333,6 +334,16 @@ fn onboard(o: &Options) -> Result<bool, String> {
                 horizon: n,
             });
         }
+        // The constrained controller (N = 10): rows of their own.
+        if o.horizons.contains(&10) {
+            for (p, _, _) in constrained::PROGRAMS {
+                jobs.push(Job {
+                    target: *t,
+                    bin: p.into(),
+                    horizon: 10,
+                });
+            }
+        }
     }
     for t in &o.targets {
         for &n in &o.horizons {
@@ -341,6 +352,15 @@ fn onboard(o: &Options) -> Result<bool, String> {
                 bin: format!("size-n{n}"),
                 horizon: n,
             });
+        }
+        if o.horizons.contains(&10) {
+            for (_, s, _) in constrained::PROGRAMS {
+                jobs.push(Job {
+                    target: *t,
+                    bin: s.into(),
+                    horizon: 10,
+                });
+            }
         }
     }
     let commands: Vec<Vec<String>> = jobs
@@ -376,6 +396,7 @@ fn onboard(o: &Options) -> Result<bool, String> {
     let mut checks = Checks { list: Vec::new() };
     let mut rows = Vec::new();
     let mut host_cache: Vec<(usize, Host)> = Vec::new();
+    let mut pillar_f64: Option<f64> = None;
     for (i, j) in jobs.iter().enumerate() {
         let out = outputs[i].take().unwrap_or_default();
         let label = format!("{} {}", j.target.short, j.bin);
@@ -420,6 +441,31 @@ fn onboard(o: &Options) -> Result<bool, String> {
             rep.closing.is_some_and(|(_, f)| f == 0),
             format!("{label}: closing line reports 0 failed ({:?})", rep.closing),
         );
+        if constrained::is_constrained(&j.bin) {
+            let size = constrained::PROGRAMS
+                .iter()
+                .find(|p| p.0 == j.bin)
+                .map_or("", |p| p.1);
+            let paths = (elf_path(&j.target, &j.bin), elf_path(&j.target, size));
+            match constrained::row(
+                &j.target,
+                &j.bin,
+                &rep,
+                &paths,
+                &mut pillar_f64,
+                &mut checks,
+            ) {
+                Ok(row) => rows.push(row),
+                Err(e) => checks.add(
+                    false,
+                    format!(
+                        "{label}: a complete report ({e})\n{}",
+                        out.describe(&commands[i])
+                    ),
+                ),
+            }
+            continue;
+        }
         let host = match host_cache.iter().find(|(n, _)| *n == j.horizon) {
             Some((_, h)) => *h,
             None => {
@@ -446,10 +492,13 @@ fn onboard(o: &Options) -> Result<bool, String> {
             if j.target != CORTEX_M4F || !j.bin.starts_with("onboard-") {
                 continue;
             }
-            let Some(row) = rows
-                .iter_mut()
-                .find(|r| r["target"] == j.target.triple && r["horizon"] == j.horizon)
-            else {
+            let constrained = constrained::is_constrained(&j.bin);
+            let Some(row) = rows.iter_mut().find(|r| {
+                r["target"] == j.target.triple
+                    && r["horizon"] == j.horizon
+                    && (r["constraints"] == true) == constrained
+                    && (!constrained || r["program"] == j.bin.as_str())
+            }) else {
                 continue;
             };
             if !o.json {
@@ -457,6 +506,7 @@ fn onboard(o: &Options) -> Result<bool, String> {
             }
             let label = format!("{} {}", j.target.short, j.bin);
             match cycles::trace(&commands[i], &reports, o.timeout) {
+                Ok(t) if constrained => constrained::add_cycles(row, &t, &label, &mut checks),
                 Ok(t) => add_cycles(row, &t, &label, &mut checks),
                 Err(e) => checks.add(false, format!("{label}: cycle trace ({e})")),
             }
@@ -531,7 +581,10 @@ fn onboard(o: &Options) -> Result<bool, String> {
         }
         eprintln!("{passed} passed, {failed} failed");
     } else {
-        print_table(&rows, cf.as_ref());
+        let (with_rows, plain): (Vec<Value>, Vec<Value>) =
+            rows.iter().cloned().partition(|r| r["constraints"] == true);
+        print_table(&plain, cf.as_ref());
+        constrained::print(&with_rows);
         println!();
         for (ok, name) in &checks.list {
             println!("{} - {name}", if *ok { "ok" } else { "FAIL" });

@@ -22,6 +22,7 @@
 
 mod breakdown;
 pub mod isa;
+pub mod obstacles;
 pub mod out;
 pub mod probe;
 mod rt;
