@@ -68,7 +68,7 @@ fn limits(on: bool) -> OnboardLimits {
 /// The host's `f32` run of the very code the target runs.
 fn host_f32<const R: usize>(run: &RunSpec) -> Result<ObstacleResult, String> {
     let cfg = OnboardConfig::reference(10).constrained();
-    let len = OnboardNmpc::<Vec<f32>, OnboardConstraints<R>>::constrained_buffer_len(10);
+    let len = OnboardNmpc::<Vec<f32>, OnboardConstraints<R>>::buffer_len(10);
     let mut c: OnboardNmpc<Vec<f32>, OnboardConstraints<R>> =
         OnboardNmpc::with_constraints(&cfg, &limits(run.limits), vec![0.0; len])
             .map_err(|e| e.to_string())?;

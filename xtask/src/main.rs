@@ -199,7 +199,7 @@ fn host_reference(n: usize) -> Result<Host, String> {
     let f32_run = |s: Scenario| -> Result<closed_loop::LoopResult, String> {
         let cfg = OnboardConfig::reference(n);
         let buf = vec![0.0f32; OnboardNmpc::<Vec<f32>>::buffer_len(n)];
-        let mut c = OnboardNmpc::new(&cfg, buf).map_err(|e| e.to_string())?;
+        let mut c = OnboardNmpc::<Vec<f32>>::new(&cfg, buf).map_err(|e| e.to_string())?;
         Ok(closed_loop::run(
             &mut c,
             &cfg,

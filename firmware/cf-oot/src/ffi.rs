@@ -69,9 +69,10 @@ static GLUE: Glue<'static> = Glue::new(
         stale_off_ms: 2000,
     },
     &nmpc_log,
-);
+)
+.with_obstacles(&OBSTACLES);
 
-struct Slot(UnsafeCell<MaybeUninit<Task<&'static mut [f32]>>>);
+struct Slot(UnsafeCell<MaybeUninit<Task<&'static mut [f32], crate::Rows>>>);
 // SAFETY: accessed by the app task only (the threading contract), after TASK_STATE says so.
 unsafe impl Sync for Slot {}
 struct Buffer(UnsafeCell<[f32; BUFFER_LEN]>);

@@ -17,12 +17,16 @@ use crate::exchange::{Reader, SeqLock, Words};
 use crate::fallback::{Decision, Limits, Solution, decide};
 use crate::horizon::{FlatSetpoint, stage};
 use crate::log_vars::LogVars;
+use crate::obstacles::{MAX_OBSTACLES, ObstacleExchange};
 use crate::params::{PARAM_WORDS, Params, Refused};
 use crate::trajmem::{MemReader, ReadFn, Tracker};
 use crate::types::{Setpoint, State, mode};
 use core::sync::atomic::{AtomicBool, AtomicU32, Ordering};
+use nanompc_ocp::NoConstraints;
 use nanompc_onboard::OnboardNmpc;
+use nanompc_onboard::constraints::OnboardRows;
 use nanompc_onboard::reference::Extrapolated;
+use nanompc_quad::Obstacle;
 
 /// Status codes of the C API (`NMPC_*` in nanompc_cf.h).
 pub mod status {
@@ -201,6 +205,8 @@ pub struct Glue<'a> {
     pub limits: Limits,
     /// The log variables.
     pub log: &'a LogVars,
+    /// The obstacles in force (parameter group `nmpcObs`), for the controller's rows.
+    pub obstacles: Option<&'a ObstacleExchange<'a>>,
 }
 
 /// Why [`Glue::set_params`] did not take a set of values.
@@ -230,7 +236,15 @@ impl<'a> Glue<'a> {
             handover_since: AtomicU32::new(0),
             limits,
             log,
+            obstacles: None,
         }
+    }
+
+    /// The same, with the controller's obstacle rows fed from `obstacles` at every step.
+    #[must_use]
+    pub const fn with_obstacles(mut self, obstacles: &'a ObstacleExchange<'a>) -> Self {
+        self.obstacles = Some(obstacles);
+        self
     }
 
     /// The newest state snapshot (`None` before the first one or while it is being written).
@@ -373,12 +387,17 @@ pub struct Stats {
     pub tracked: u32,
     /// Steps whose setpoint was not on it (constant-acceleration horizon).
     pub unlocked: u32,
+    /// Obstacle rows switched on at the last step.
+    pub obstacle_rows: u32,
+    /// Obstacle sets the controller's rows refused.
+    pub obstacles_refused: u32,
 }
 
-/// The app task's state: the controller and what it remembers between periods.
+/// The app task's state: the controller (without rows, or with the onboard rows `C`, which the
+/// obstacles in force feed) and what it remembers between periods.
 #[derive(Debug)]
-pub struct Task<B: AsMut<[f32]> + AsRef<[f32]>> {
-    ctrl: OnboardNmpc<B>,
+pub struct Task<B: AsMut<[f32]> + AsRef<[f32]>, C = NoConstraints> {
+    ctrl: OnboardNmpc<B, C>,
     engaged: bool,
     has_good: bool,
     good_stamp: u32,
@@ -401,9 +420,9 @@ unsafe fn no_trajectory(_: u32, _: u32, _: *mut u8) -> bool {
     false
 }
 
-impl<B: AsMut<[f32]> + AsRef<[f32]>> Task<B> {
+impl<B: AsMut<[f32]> + AsRef<[f32]>, C: OnboardRows> Task<B, C> {
     /// Wraps a built controller.
-    pub fn new(ctrl: OnboardNmpc<B>) -> Self {
+    pub fn new(ctrl: OnboardNmpc<B, C>) -> Self {
         Self {
             ctrl,
             engaged: false,
@@ -427,7 +446,7 @@ impl<B: AsMut<[f32]> + AsRef<[f32]>> Task<B> {
     }
 
     /// The controller.
-    pub fn controller(&self) -> &OnboardNmpc<B> {
+    pub fn controller(&self) -> &OnboardNmpc<B, C> {
         &self.ctrl
     }
 
@@ -509,6 +528,38 @@ impl<B: AsMut<[f32]> + AsRef<[f32]>> Task<B> {
         }
     }
 
+    /// Gives the controller's rows the obstacles in force (`nmpcObs`, spheres), the nearest
+    /// ones to the vehicle at `x0` if there are more than rows, at every step (as the host
+    /// does: which rows are within reach depends on where the vehicle is). Nothing without rows
+    /// or without an exchange. A set the rows refuse (it cannot be: the parameter group checks
+    /// the same ranges) leaves the previous one in force.
+    fn apply_obstacles(&mut self, g: &Glue, x0: &[f32; 10]) {
+        let Some(ex) = g.obstacles.filter(|_| C::OBSTACLES > 0) else {
+            return;
+        };
+        let set = ex.latest();
+        let pos = [x0[0], x0[1], x0[2]];
+        let mut obs = [Obstacle::sphere([0.0; 3], 1.0); MAX_OBSTACLES];
+        let n = (set.n as usize).min(MAX_OBSTACLES);
+        for (i, o) in obs.iter_mut().enumerate().take(n) {
+            let v = &set.obs[4 * i..4 * i + 4];
+            *o = Obstacle::sphere([v[0], v[1], v[2]], v[3]);
+        }
+        // Nearest first (at most four: a selection sort).
+        for i in 0..n {
+            for j in i + 1..n {
+                if obs[j].distance(&pos, 0.0) < obs[i].distance(&pos, 0.0) {
+                    obs.swap(i, j);
+                }
+            }
+        }
+        let k = n.min(C::OBSTACLES);
+        match self.ctrl.set_obstacles(&pos, &obs[..k]) {
+            Ok(on) => self.stats.obstacle_rows = on as u32,
+            Err(_) => self.stats.obstacles_refused += 1,
+        }
+    }
+
     fn step_inner(&mut self, g: &Glue, now_us: fn() -> u64) -> i32 {
         self.apply_params(g);
         let Some(m) = g.latest_state(8) else {
@@ -533,7 +584,8 @@ impl<B: AsMut<[f32]> + AsRef<[f32]>> Task<B> {
             self.ctrl.initialize(&m.x0);
             self.engaged = true;
         }
-        // References, then prepare, before the newest measurement.
+        // Obstacles, references, then prepare, before the newest measurement.
+        self.apply_obstacles(g, &m.x0);
         self.set_references(&m);
         let prep = self.ctrl.prepare();
         // The freshest state for the feedback (the stabilizer ran meanwhile).
@@ -576,8 +628,8 @@ mod tests {
     use super::*;
     use crate::convert::{CMD_PER_NEWTON, deg};
     use crate::types::{Quaternion, Vec3};
-    use nanompc_onboard::OnboardConfig;
     use nanompc_onboard::plant::RatePlantF32;
+    use nanompc_onboard::{OnboardConfig, OnboardConstraints};
     use std::vec;
     use std::vec::Vec;
 
@@ -615,6 +667,74 @@ mod tests {
         let cfg = OnboardConfig::crazyflie(10);
         let buf = vec![0.0; OnboardNmpc::<Vec<f32>>::buffer_len(10)];
         Task::new(OnboardNmpc::new(&cfg, buf).unwrap())
+    }
+
+    /// A task whose controller has `R` rows per stage.
+    fn constrained_task<const R: usize>() -> Task<Vec<f32>, OnboardConstraints<R>> {
+        let cfg = OnboardConfig::crazyflie(10).constrained();
+        let buf = vec![0.0; OnboardNmpc::<Vec<f32>, OnboardConstraints<R>>::buffer_len(10)];
+        Task::new(OnboardNmpc::new(&cfg, buf).unwrap())
+    }
+
+    /// A committed set of spheres `(x, y, z, r)`.
+    fn sphere_set(seq: u32, spheres: &[[f32; 4]]) -> crate::obstacles::Obstacles {
+        let mut o = crate::obstacles::Obstacles {
+            seq,
+            n: spheres.len() as u8,
+            ..Default::default()
+        };
+        for (i, s) in spheres.iter().enumerate() {
+            o.obs[4 * i..4 * i + 4].copy_from_slice(s);
+        }
+        o
+    }
+
+    #[test]
+    fn the_obstacles_in_force_feed_the_rows_nearest_first() {
+        let log = std::boxed::Box::leak(std::boxed::Box::default());
+        let ex = std::boxed::Box::leak(std::boxed::Box::new(ObstacleExchange::new(log)));
+        let g = glue().with_obstacles(ex);
+        let (st, sp) = hovering_at_1m();
+        // Two spheres, the nearer second: a one-row controller takes the nearer.
+        ex.commit(&sphere_set(
+            1,
+            &[[2.5, 0.0, 1.0, 0.2], [0.0, 1.0, 1.0, 0.3]],
+        ))
+        .unwrap();
+        let mut one = constrained_task::<1>();
+        callback(&g, &sp, &st, 0);
+        assert_eq!(one.step(&g, clock), status::OK);
+        let o = one.controller().constraints().obstacles();
+        assert_eq!(
+            (o.len(), o[0].center, o[0].radius),
+            (1, [0.0, 1.0, 1.0], 0.3)
+        );
+        assert_eq!(one.stats.obstacle_rows, 1);
+        // Six rows: both, nearest first.
+        let mut six = constrained_task::<6>();
+        callback(&g, &sp, &st, 1);
+        assert_eq!(six.step(&g, clock), status::OK);
+        let o = six.controller().constraints().obstacles();
+        assert_eq!(o.len(), 2);
+        assert_eq!(o[0].center, [0.0, 1.0, 1.0]);
+        // A refused commit keeps the set in force; an empty one clears the rows.
+        assert!(ex.commit(&sphere_set(2, &[[0.0, 0.0, 1.0, 9.0]])).is_err());
+        callback(&g, &sp, &st, 2);
+        six.step(&g, clock);
+        assert_eq!(six.controller().constraints().obstacles().len(), 2);
+        ex.commit(&sphere_set(3, &[])).unwrap();
+        callback(&g, &sp, &st, 3);
+        six.step(&g, clock);
+        assert_eq!(six.controller().constraints().obstacles().len(), 0);
+        assert_eq!(six.stats.obstacles_refused, 0);
+        // Without rows nothing is fed and nothing is refused.
+        let mut plain = task();
+        callback(&g, &sp, &st, 4);
+        assert_eq!(plain.step(&g, clock), status::OK);
+        assert_eq!(
+            (plain.stats.obstacle_rows, plain.stats.obstacles_refused),
+            (0, 0)
+        );
     }
 
     fn position_setpoint(p: [f32; 3]) -> Setpoint {

@@ -39,9 +39,15 @@ pub use glue::{Glue, Stats, Task, status};
 
 /// The horizon of the flashed controller.
 pub const HORIZON: usize = 10;
+/// The flashed controller's path-constraint rows. `NoConstraints`: the obstacles of the
+/// parameter group `nmpcObs` are checked, published and logged, and there are no rows for them.
+/// `nanompc_onboard::OnboardConstraints<R>` (R = 1 to 6): the app task gives them to the rows at
+/// every step (the nearest `min(R, 4)`); docs/onboard.md has what each costs against the
+/// controller's budget (R = 6: 22.6 KB of static RAM against 16 KB).
+pub type Rows = nanompc_ocp::NoConstraints;
 /// `f32`s of the controller's static buffer.
 pub const BUFFER_LEN: usize =
-    nanompc_onboard::OnboardNmpc::<&'static mut [f32]>::buffer_len(HORIZON);
+    nanompc_onboard::OnboardNmpc::<&'static mut [f32], Rows>::buffer_len(HORIZON);
 /// The NMPC's default period in ms (`NMPC_PERIOD_MS`; see docs/firmware.md for the budget).
 pub const PERIOD_MS: u32 = 20;
 

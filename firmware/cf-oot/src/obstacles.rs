@@ -11,8 +11,10 @@
 //! controller never sees a half-written obstacle. A refused set is put back to the one in force
 //! and the clients are told (as for the `nmpc` group).
 //!
-//! The controller does not use them yet: the onboard constraint rows are the work of the 500 Hz
-//! issue; until then they are accepted, published ([`ObstacleExchange::latest`]) and logged.
+//! The app task gives the set in force to the controller's obstacle rows at every step (the
+//! nearest ones first, `Task::apply_obstacles`) when the flashed controller has rows
+//! (`crate::Rows`); without rows they are accepted, published ([`ObstacleExchange::latest`]) and
+//! logged only.
 
 use crate::exchange::{Reader, SeqLock, Words};
 use core::sync::atomic::{AtomicU8, AtomicU32, Ordering};

@@ -242,11 +242,12 @@ mod tests {
 
     extern crate std;
     use std::vec;
+    use std::vec::Vec;
 
     fn fly(scenario: Scenario, n: usize, steps: usize) -> LoopResult {
         let cfg = OnboardConfig::reference(n);
-        let buf = vec![0.0f32; OnboardNmpc::<&mut [f32]>::buffer_len(n)];
-        let mut ctrl = OnboardNmpc::new(&cfg, buf).unwrap();
+        let buf = vec![0.0f32; OnboardNmpc::<Vec<f32>>::buffer_len(n)];
+        let mut ctrl = OnboardNmpc::<Vec<f32>>::new(&cfg, buf).unwrap();
         run(&mut ctrl, &cfg, scenario, steps, &mut NoProbe, 0, |_, _| {})
     }
 

@@ -22,7 +22,7 @@
 //! switched off (it costs nothing in the QP).
 
 use crate::config::OnboardConfig;
-use nanompc_ocp::{PathConstraints, Scalar};
+use nanompc_ocp::{NoConstraints, PathConstraints, Scalar};
 use nanompc_quad::constraints::{floor_row, obstacle_row, tilt_row};
 use nanompc_quad::{NU, NX, Obstacle};
 
@@ -136,6 +136,54 @@ impl OnboardLimits {
     }
 }
 
+/// What the onboard controller's rows are: none ([`NoConstraints`]) or
+/// [`OnboardConstraints<R>`]. Sizes the buffer and builds the rows.
+pub trait OnboardRows: PathConstraints<f32, NX, NU> + Sized {
+    /// Rows per stage.
+    const ROWS: usize;
+    /// Obstacles there are rows for.
+    const OBSTACLES: usize;
+    /// The rows with `limits` and no obstacle.
+    fn with_limits(limits: &OnboardLimits) -> Self;
+    /// Replaces the obstacles (see [`OnboardConstraints::set_obstacles`]).
+    fn set_obstacles(
+        &mut self,
+        pos: &[f32; 3],
+        obstacles: &[Obstacle<f32>],
+    ) -> Result<usize, ObstacleError>;
+}
+
+impl OnboardRows for NoConstraints {
+    const ROWS: usize = 0;
+    const OBSTACLES: usize = 0;
+    fn with_limits(_: &OnboardLimits) -> Self {
+        NoConstraints
+    }
+    /// Only the empty set: there are no rows for obstacles.
+    fn set_obstacles(&mut self, _: &[f32; 3], o: &[Obstacle<f32>]) -> Result<usize, ObstacleError> {
+        if o.is_empty() {
+            Ok(0)
+        } else {
+            Err(ObstacleError::Count(o.len()))
+        }
+    }
+}
+
+impl<const R: usize> OnboardRows for OnboardConstraints<R> {
+    const ROWS: usize = R;
+    const OBSTACLES: usize = Self::OBSTACLE_ROWS;
+    fn with_limits(limits: &OnboardLimits) -> Self {
+        Self::new(*limits)
+    }
+    fn set_obstacles(
+        &mut self,
+        pos: &[f32; 3],
+        obstacles: &[Obstacle<f32>],
+    ) -> Result<usize, ObstacleError> {
+        OnboardConstraints::set_obstacles(self, pos, obstacles)
+    }
+}
+
 /// The rows of the onboard controller, `R` per stage (module docs); plain data, no heap.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct OnboardConstraints<const R: usize = ROWS> {
@@ -147,7 +195,7 @@ pub struct OnboardConstraints<const R: usize = ROWS> {
 
 impl<const R: usize> OnboardConstraints<R> {
     /// Obstacles this variant has rows for.
-    pub const OBSTACLES: usize = if R < MAX_OBSTACLES { R } else { MAX_OBSTACLES };
+    pub const OBSTACLE_ROWS: usize = if R < MAX_OBSTACLES { R } else { MAX_OBSTACLES };
 
     /// The rows with `limits` and no obstacle (`R` from 1 to [`ROWS`], checked at compile
     /// time).
@@ -176,9 +224,9 @@ impl<const R: usize> OnboardConstraints<R> {
         self.near[..self.n].iter().filter(|&&b| b).count()
     }
 
-    /// Checks a set of obstacles as a whole (module docs): at most [`Self::OBSTACLES`].
+    /// Checks a set of obstacles as a whole (module docs): at most [`Self::OBSTACLE_ROWS`].
     pub fn check(pos: &[f32; 3], obstacles: &[Obstacle<f32>]) -> Result<(), ObstacleError> {
-        if obstacles.len() > Self::OBSTACLES {
+        if obstacles.len() > Self::OBSTACLE_ROWS {
             return Err(ObstacleError::Count(obstacles.len()));
         }
         if !pos.iter().all(|v| v.is_finite()) {
@@ -225,8 +273,8 @@ impl<const R: usize> OnboardConstraints<R> {
 
     fn row_on(&self, i: usize) -> bool {
         match i {
-            i if i < Self::OBSTACLES => i < self.n && self.near[i],
-            i if i == Self::OBSTACLES => self.limits.z_min_m.is_some(),
+            i if i < Self::OBSTACLE_ROWS => i < self.n && self.near[i],
+            i if i == Self::OBSTACLE_ROWS => self.limits.z_min_m.is_some(),
             _ => self.limits.cos_tilt_max.is_some(),
         }
     }
@@ -235,10 +283,10 @@ impl<const R: usize> OnboardConstraints<R> {
     fn row<S: Scalar<f32>>(&self, i: usize, t: f32, x: &[S; NX], _u: &[S; NU]) -> S {
         let l = &self.limits;
         match i {
-            i if i < Self::OBSTACLES => {
+            i if i < Self::OBSTACLE_ROWS => {
                 obstacle_row(&self.obstacles[i.min(MAX_OBSTACLES - 1)], l.margin_m, t, x)
             }
-            i if i == Self::OBSTACLES => floor_row(l.z_min_m.unwrap_or(0.0), x),
+            i if i == Self::OBSTACLE_ROWS => floor_row(l.z_min_m.unwrap_or(0.0), x),
             _ => tilt_row(l.cos_tilt_max.unwrap_or(-1.0), x),
         }
     }

@@ -6,7 +6,9 @@
 //! time and nothing is allocated.
 
 use crate::config::OnboardConfig;
-use crate::constraints::{OnboardConstraints, OnboardLimits};
+#[cfg(doc)]
+use crate::constraints::OnboardConstraints;
+use crate::constraints::{ObstacleError, OnboardLimits, OnboardRows};
 use crate::reference::{Reference, yaw_quaternion};
 use nanompc_ocp::ocp::validate_input_bounds;
 use nanompc_ocp::{
@@ -33,65 +35,67 @@ pub struct OnboardNmpc<B: AsMut<[f32]> + AsRef<[f32]>, C = NoConstraints> {
     initialized: bool,
 }
 
-impl<B: AsMut<[f32]> + AsRef<[f32]>> OnboardNmpc<B> {
+/// Construction, for either kind of rows (`C`: [`NoConstraints`] or
+/// [`OnboardConstraints<R>`]). With rows, every QP with a row switched on is solved by the
+/// interior point: the buffer leaves the active-set method's scratch out
+/// ([`SolverSettings::active_set_scratch`]), and the configuration should carry
+/// [`OnboardConfig::constrained`]'s tolerance.
+impl<B: AsMut<[f32]> + AsRef<[f32]>, C: OnboardRows> OnboardNmpc<B, C> {
     /// Numbers of `f32` the buffer needs for horizon `n` (with `qp_method` `Auto`).
     pub const fn buffer_len(n: usize) -> usize {
-        mpc::buffer_len(n, QpMethod::Auto)
+        if C::ROWS == 0 {
+            mpc::buffer_len(n, QpMethod::Auto)
+        } else {
+            Dims::new(NX, NU, n)
+                .with_method(QpMethod::Auto)
+                .with_rows(C::ROWS)
+                .without_active_set()
+                .buffer_len()
+        }
     }
 
-    /// Builds the controller for `cfg` over `buf` (at least [`Self::buffer_len`]`(cfg.horizon)`).
+    /// Builds the controller for `cfg` over `buf` (at least [`Self::buffer_len`]`(cfg.horizon)`),
+    /// with rows of [`OnboardLimits::OBSTACLES`] (if `C` has rows) and no obstacle yet.
     pub fn new(cfg: &OnboardConfig, buf: B) -> Result<Self, Error> {
-        let solver = mpc::builder(&cfg.vehicle(), &cfg.mpc_settings())?.build(buf)?;
-        Ok(Self::of_solver(solver, cfg))
-    }
-}
-
-/// The constrained controller: `R` rows per stage (up to
-/// [`crate::constraints::MAX_OBSTACLES`] obstacles, the floor and the tilt limit), every QP with
-/// a row switched on solved by the interior point (the buffer leaves the active-set method's
-/// scratch out: [`SolverSettings::active_set_scratch`]; use [`OnboardConfig::constrained`]'s
-/// tolerance).
-impl<B: AsMut<[f32]> + AsRef<[f32]>, const R: usize> OnboardNmpc<B, OnboardConstraints<R>> {
-    /// Numbers of `f32` the buffer of the constrained controller needs for horizon `n`.
-    pub const fn constrained_buffer_len(n: usize) -> usize {
-        Dims::new(NX, NU, n)
-            .with_method(QpMethod::Auto)
-            .with_rows(R)
-            .without_active_set()
-            .buffer_len()
+        Self::with_constraints(cfg, &OnboardLimits::OBSTACLES, buf)
     }
 
-    /// Builds the constrained controller for `cfg` and `limits` over `buf` (at least
-    /// [`Self::constrained_buffer_len`]`(cfg.horizon)`), with no obstacle yet.
+    /// Builds the controller for `cfg` with rows of `limits` (checked if `C` has rows, unused
+    /// otherwise) over `buf`, with no obstacle yet.
     pub fn with_constraints(
         cfg: &OnboardConfig,
         limits: &OnboardLimits,
         buf: B,
     ) -> Result<Self, Error> {
-        limits.validate().map_err(Error::InvalidSettings)?;
-        let mut settings = cfg.mpc_settings().solver_settings();
-        settings.active_set_scratch = false;
-        let solver = mpc::builder(&cfg.vehicle(), &cfg.mpc_settings())?
-            .settings(settings)
-            .constraints(OnboardConstraints::new(*limits))
-            .build(buf)?;
+        let builder = mpc::builder(&cfg.vehicle(), &cfg.mpc_settings())?;
+        let solver = if C::ROWS == 0 {
+            builder.constraints(C::with_limits(limits)).build(buf)?
+        } else {
+            limits.validate().map_err(Error::InvalidSettings)?;
+            let mut settings = cfg.mpc_settings().solver_settings();
+            settings.active_set_scratch = false;
+            builder
+                .settings(settings)
+                .constraints(C::with_limits(limits))
+                .build(buf)?
+        };
         Ok(Self::of_solver(solver, cfg))
     }
 
     /// Replaces the obstacles (centres at the current instant) for the vehicle at `pos`: checked
     /// as a set, and on an error the set in force is kept (see
-    /// [`OnboardConstraints::set_obstacles`]). Returns the obstacle rows switched on; takes
-    /// effect at the next [`Self::prepare`].
+    /// [`OnboardConstraints::set_obstacles`]; without rows only an empty set is taken). Returns
+    /// the obstacle rows switched on; takes effect at the next [`Self::prepare`].
     pub fn set_obstacles(
         &mut self,
         pos: &[f32; 3],
         obstacles: &[Obstacle<f32>],
-    ) -> Result<usize, crate::constraints::ObstacleError> {
+    ) -> Result<usize, ObstacleError> {
         self.solver.constraints_mut().set_obstacles(pos, obstacles)
     }
 
     /// The rows and the obstacles in force.
-    pub fn constraints(&self) -> &OnboardConstraints<R> {
+    pub fn constraints(&self) -> &C {
         self.solver.constraints()
     }
 }

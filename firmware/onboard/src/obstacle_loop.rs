@@ -122,7 +122,7 @@ where
     P: Probe,
     F: FnMut(usize, &StepCost),
 {
-    let k = k.min(OnboardConstraints::<R>::OBSTACLES);
+    let k = k.min(OnboardConstraints::<R>::OBSTACLE_ROWS);
     let world = &WORLD[..k];
     let measured = if k == 0 { &WORLD[..1] } else { world };
     let pieces = pillar_reference();
@@ -190,7 +190,7 @@ mod tests {
 
     fn fly(k: usize, limits: &OnboardLimits) -> ObstacleResult {
         let cfg = OnboardConfig::reference(10).constrained();
-        let len = OnboardNmpc::<Vec<f32>, OnboardConstraints>::constrained_buffer_len(10);
+        let len = OnboardNmpc::<Vec<f32>, OnboardConstraints>::buffer_len(10);
         let mut c: OnboardNmpc<_, OnboardConstraints> =
             OnboardNmpc::with_constraints(&cfg, limits, vec![0.0; len]).unwrap();
         run(&mut c, &cfg, k, 100, &mut NoProbe, 0, |_, _| {})
@@ -352,7 +352,7 @@ mod tests {
     #[test]
     fn one_row_per_stage_is_enough_for_the_pillar() {
         let cfg = OnboardConfig::reference(10).constrained();
-        let len = OnboardNmpc::<Vec<f32>, OnboardConstraints<1>>::constrained_buffer_len(10);
+        let len = OnboardNmpc::<Vec<f32>, OnboardConstraints<1>>::buffer_len(10);
         let mut c: OnboardNmpc<_, OnboardConstraints<1>> =
             OnboardNmpc::with_constraints(&cfg, &OnboardLimits::OBSTACLES, vec![0.0; len]).unwrap();
         let one = run(&mut c, &cfg, 4, 100, &mut NoProbe, 0, |_, _| {});

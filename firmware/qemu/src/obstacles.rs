@@ -134,11 +134,11 @@ pub unsafe fn program<const R: usize>(
     );
     kv(
         "buffer_f32",
-        ObsController::<R>::constrained_buffer_len(n) as u64,
+        ObsController::<R>::buffer_len(n) as u64,
     );
     checks.check(
-        len >= ObsController::<R>::constrained_buffer_len(n),
-        "static buffer holds constrained_buffer_len(N)",
+        len >= ObsController::<R>::buffer_len(n),
+        "static buffer holds buffer_len(N)",
     );
     for run in runs {
         let mut ins = probe::Instruments::default();

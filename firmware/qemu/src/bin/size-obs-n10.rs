@@ -8,7 +8,7 @@ use core::mem::MaybeUninit;
 use nanompc_qemu::obstacles::{self, ObsController};
 
 const R: usize = 6;
-const LEN: usize = ObsController::<R>::constrained_buffer_len(10);
+const LEN: usize = ObsController::<R>::buffer_len(10);
 
 /// The controller's own storage.
 #[unsafe(no_mangle)]
