@@ -132,10 +132,7 @@ pub unsafe fn program<const R: usize>(
         "controller_struct_bytes",
         core::mem::size_of::<ObsController<R>>() as u64,
     );
-    kv(
-        "buffer_f32",
-        ObsController::<R>::buffer_len(n) as u64,
-    );
+    kv("buffer_f32", ObsController::<R>::buffer_len(n) as u64);
     checks.check(
         len >= ObsController::<R>::buffer_len(n),
         "static buffer holds buffer_len(N)",
