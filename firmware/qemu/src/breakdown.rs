@@ -9,9 +9,9 @@
 use crate::out::kv;
 use crate::probe;
 use core::hint::black_box;
+use nanompc_ocp::qp::dense::condense_hessian;
 use nanompc_ocp::linalg::{cholesky_packed, cholesky_solve_packed, packed_len};
 use nanompc_ocp::qp::KktSystem;
-use nanompc_ocp::qp::dense::condense_hessian;
 use nanompc_ocp::qp::riccati::{RiccatiKkt, riccati_len};
 use nanompc_ocp::{Dual, Erk, Integrator, Model};
 use nanompc_onboard::OnboardConfig;

@@ -12,6 +12,9 @@
 //! 3. prints `@ key value` lines, one `ok`/`FAIL` line per check, and `N passed, N failed`,
 //! 4. exits through semihosting with status 0 only if every check passed.
 //!
+//! The constrained controller has programs of its own ([`obstacles`]: the host's pillar
+//! scenario with the obstacle rows).
+//!
 //! `cargo xtask onboard` builds, runs and parses them, and compares the tracking errors with the
 //! host's `f64` simulator.
 
