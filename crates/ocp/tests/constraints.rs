@@ -3,7 +3,7 @@
 //! and infeasible constraint sets.
 
 mod common;
-use common::Di;
+use common::{Di, assert_close};
 
 use nanompc_ocp::constraints::{PathConstraints, linearize_row};
 use nanompc_ocp::linalg::cholesky_packed;
@@ -94,9 +94,9 @@ fn one_variable_analytic() {
             &[l2],
         );
         assert_eq!(info.status, QpStatus::Solved, "{l1} {l2}: {info:?}");
-        assert!((z[0] - zs).abs() < 1e-7, "l1={l1} l2={l2}: z={}", z[0]);
-        assert!((sig[0] - ss).abs() < 1e-7, "l1={l1} l2={l2}: s={}", sig[0]);
-        assert!((info.slack_max - ss).abs() < 1e-7);
+        assert_close(z[0], zs, 1e-7, &format!("l1={l1} l2={l2}: z"));
+        assert_close(sig[0], ss, 1e-7, &format!("l1={l1} l2={l2}: s"));
+        assert_close(info.slack_max, ss, 1e-7, "slack_max");
     }
 }
 
@@ -172,7 +172,12 @@ fn random_soft_qps_are_optimal() {
         }
         for r in 0..m {
             let v = c[r] + (0..n).map(|i| gm[r * n + i] * z[i]).sum::<f64>();
-            assert!((sig[r] - v.max(0.0)).abs() < 1e-6, "trial {trial} row {r}");
+            assert_close(
+                sig[r],
+                v.max(0.0),
+                1e-6,
+                &format!("trial {trial} row {r}: slack"),
+            );
         }
     }
 }
@@ -222,17 +227,17 @@ fn jacobians_match_finite_differences() {
         let u = [rng.range(-1.0, 1.0)];
         let (h, cx, cu) = linearize_row(&Ring, 0, 2, 0.2, &x, &u);
         let f = |x: [f64; 2], u: [f64; 1]| Ring.eval::<f64>(0, 2, 0.2, &x, &u);
-        assert!((h - f(x, u)).abs() < 1e-15);
+        assert_close(h, f(x, u), 1e-15, "h");
         let e = 1e-6;
         for i in 0..2 {
             let (mut xp, mut xm) = (x, x);
             xp[i] += e;
             xm[i] -= e;
             let fd = (f(xp, u) - f(xm, u)) / (2.0 * e);
-            assert!((cx[i] - fd).abs() < 1e-7, "dh/dx{i}: {} vs {fd}", cx[i]);
+            assert_close(cx[i], fd, 1e-7, &format!("dh/dx{i}"));
         }
         let fd = (f(x, [u[0] + e]) - f(x, [u[0] - e])) / (2.0 * e);
-        assert!((cu[0] - fd).abs() < 1e-7, "dh/du: {} vs {fd}", cu[0]);
+        assert_close(cu[0], fd, 1e-7, "dh/du");
     }
 }
 
@@ -286,13 +291,18 @@ fn state_and_speed_limits_hold_on_both_qp_paths() {
             assert!(x[1].abs() <= 0.5 + 1e-6, "{method:?}: v = {}", x[1]);
         }
         // The wall is reached: the last state sits on it.
-        assert!((xs[20][0] - 0.6).abs() < 2e-3, "{method:?}: {:?}", xs[20]);
+        assert_close(xs[20][0], 0.6, 2e-3, &format!("{method:?}: p_20"));
         assert!(s.constraint_max() <= 1e-6);
         sols.push(xs);
     }
     for k in 0..=20 {
         for i in 0..2 {
-            assert!((sols[0][k][i] - sols[1][k][i]).abs() < 1e-7, "stage {k}");
+            assert_close(
+                sols[1][k][i],
+                sols[0][k][i],
+                1e-7,
+                &format!("stage {k} x{i}"),
+            );
         }
     }
 }
@@ -326,7 +336,7 @@ fn rti_steps_agree_between_qp_paths() {
         assert_eq!(ia.qp_iterations, ib.qp_iterations);
         iters += ia.qp_iterations;
         let (ua, ub) = (a.command()[0], b.command()[0]);
-        assert!((ua - ub).abs() < 1e-7, "{ua} vs {ub}");
+        assert_close(ub, ua, 1e-7, "u");
         // Plant: the model itself over one interval.
         let dt = 0.1;
         x = [x[0] + dt * x[1] + 0.5 * dt * dt * ua, x[1] + dt * ua];
@@ -352,14 +362,10 @@ fn infeasible_constraints_give_positive_slacks_and_say_so() {
         let info = s.feedback(&x0).unwrap();
         assert_eq!(info.status, Status::Softened, "{method:?}: {info:?}");
         // Stage 0 is the measured state: its row is violated by exactly 0.5.
-        assert!(
-            (info.slack_max - 0.5).abs() < 1e-6,
-            "{method:?}: {}",
-            info.slack_max
-        );
+        assert_close(info.slack_max, 0.5, 1e-6, &format!("{method:?}: slack_max"));
         assert!(s.command()[0].is_finite());
         // The vehicle is driven towards the allowed side at full braking.
-        assert!((s.command()[0] + 2.0).abs() < 1e-6, "{}", s.command()[0]);
+        assert_close(s.command()[0], -2.0, 1e-6, "u");
     }
 }
 
@@ -500,7 +506,7 @@ fn dual_active_set_equals_the_interior_point() {
             a.steps
         );
         for i in 0..n {
-            assert!((z2[i] - z[i]).abs() < 1e-9, "trial {trial}: warm z{i}");
+            assert_close(z2[i], z[i], 1e-9, &format!("trial {trial}: warm z{i}"));
         }
         for i in 0..n {
             assert!(z[i] >= lb[i] - 1e-9 && z[i] <= ub[i] + 1e-9);
@@ -544,17 +550,12 @@ fn dual_active_set_equals_the_interior_point() {
             // The interior point stops at a KKT residual of 1e-8; with cond(H) up to ~1e4 here
             // its solution is good to ~1e-4.
             for i in 0..n {
-                assert!(
-                    (z[i] - zi[i]).abs() < 1e-4,
-                    "trial {trial}: z{i} {} vs {}",
-                    z[i],
-                    zi[i]
-                );
+                assert_close(z[i], zi[i], 1e-4, &format!("trial {trial}: z{i}"));
             }
             for j in 0..m {
-                assert!((sig[j] - si[j]).abs() < 1e-4, "trial {trial}: s{j}");
+                assert_close(sig[j], si[j], 1e-4, &format!("trial {trial}: s{j}"));
             }
-            assert!((a.slack_max - info.slack_max).abs() < 1e-4);
+            assert_close(a.slack_max, info.slack_max, 1e-4, "slack_max");
         }
     }
     assert_eq!(solved, 300);

@@ -2,6 +2,9 @@
 //! convergence against a closed-form solution, exact sensitivities against finite differences of
 //! the integrator itself, tableau validation and run-time dispatch.
 
+mod common;
+use common::assert_close;
+
 use nanompc_ocp::{AnyErk, ButcherTableau, Erk, Integrator, Model, Real, Scalar};
 
 // ---------------------------------------------------------------------------------------------
@@ -328,13 +331,13 @@ fn oscillator_sensitivities_equal_the_discrete_transition_matrix() {
     for i in 0..2 {
         for j in 0..2 {
             // A handful of roundings of O(1) numbers.
-            assert!((a[i][j] - phi[i][j]).abs() <= 1e-15, "A[{i}][{j}]");
+            assert_close(a[i][j], phi[i][j], 1e-15, &format!("A[{i}][{j}]"));
         }
     }
     // With the shift y = x - (u, 0), y' = J y and RK4 commutes with affine changes of variables:
     // x_next = (u, 0) + Phi (x - (u, 0)), so B = (I - Phi) (1, 0)' = (1 - c, s)'.
-    assert!((b[0][0] - (1.0 - c)).abs() <= 1e-15, "B[0] = {}", b[0][0]);
-    assert!((b[1][0] - s).abs() <= 1e-15, "B[1] = {}", b[1][0]);
+    assert_close(b[0][0], 1.0 - c, 1e-15, "B[0]");
+    assert_close(b[1][0], s, 1e-15, "B[1]");
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -4,6 +4,9 @@
 //! with a dense Gaussian elimination written here), against a KKT residual recomputed here, and
 //! the error paths are exercised one by one.
 
+mod common;
+use common::assert_close;
+
 use nanompc_ocp::linalg::{packed_len, row_start};
 use nanompc_ocp::qp::{
     BoxQp, IpmSettings, IpmWork, QpError, QpInfo, QpStatus, ipm_work_len, solve_box_qp,
@@ -857,7 +860,7 @@ fn iteration_limit_returns_strictly_feasible_iterate() {
     let k = check_kkt(&p, &z, &lam, &nu, "max_iter 1");
     let g_max = p.g.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     let res = (k.stat / (1.0 + g_max)).max(k.comp);
-    assert!((res - info.kkt).abs() <= 1e-14, "{res} vs {}", info.kkt);
+    assert_close(info.kkt, res, 1e-14, "the reported KKT residual");
 }
 
 // ---------------------------------------------------------------------------------------------

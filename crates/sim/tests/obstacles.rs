@@ -2,6 +2,9 @@
 //! rate, the tracker's estimates of a pillar, a moving ball and a wall, forgetting, the
 //! obstacle plant's clearance and collision bookkeeping, and the obstacle scenarios.
 
+mod common;
+use common::assert_close;
+
 use nanompc_quad::{Obstacle, Shape, Wall};
 use nanompc_sim::controller::Command;
 use nanompc_sim::disturbance::Rng;
@@ -11,10 +14,6 @@ use nanompc_sim::ranger::{MultiRanger, RANGER_NAMES, RangerConfig, RangerReading
 use nanompc_sim::scenario::{self, OBSTACLE_NAMES, Scenario};
 use nanompc_sim::tracker::{Estimates, Tracker, TrackerConfig};
 use nanompc_sim::world::{Surface, World};
-
-fn assert_close(a: f64, b: f64, tol: f64, what: &str) {
-    assert!((a - b).abs() <= tol, "{what}: {a} vs {b} (tolerance {tol})");
-}
 
 /// A point mass moving at constant velocity, level: the simplest plant.
 #[derive(Clone, Debug)]

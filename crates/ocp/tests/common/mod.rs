@@ -1,9 +1,20 @@
-//! Test models shared by the integration tests: the double integrator, the cart-pole and its
-//! track limits.
+//! What the integration tests share: [`assert_close`], and the test models: the double
+//! integrator, the cart-pole and its track limits, and a planar quadrotor with a mass parameter.
 
 #![allow(dead_code)]
 
 use nanompc_ocp::{Model, PathConstraints, Real, Scalar};
+
+/// Asserts `|got - want| <= tol`, naming the quantity and the tolerance when it fails (a NaN
+/// fails too).
+#[track_caller]
+pub fn assert_close(got: f64, want: f64, tol: f64, what: &str) {
+    let diff = (got - want).abs();
+    assert!(
+        diff <= tol,
+        "{what}: {got} vs {want} (|difference| {diff:e} > tolerance {tol:e})"
+    );
+}
 
 /// The double integrator `[p, v]`, `u = [a]`: `p' = v, v' = a`.
 pub struct Di;
@@ -57,5 +68,44 @@ impl<T: Real> PathConstraints<T, 4, 1> for Track {
     }
     fn penalty(&self, _: usize) -> (T, T) {
         (T::of(100.0), T::of(10.0))
+    }
+}
+
+/// The parameter of [`Planar`]: its mass.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PlanarParams<T> {
+    /// Mass in kg.
+    pub mass_kg: T,
+}
+
+impl<T: Real> Default for PlanarParams<T> {
+    fn default() -> Self {
+        Self {
+            mass_kg: T::of(0.5),
+        }
+    }
+}
+
+/// Gravity in m/s^2.
+pub const G: f64 = 9.81;
+
+/// A quadrotor in the vertical plane, driven like the rate model: `x = [y, z, phi, vy, vz]`
+/// (m, rad, m/s), `u = [thrust in N, roll rate in rad/s]`; `phi' = u_1`,
+/// `vy' = -T sin(phi) / m`, `vz' = T cos(phi) / m - g`. Its safe input is the hover thrust of its
+/// mass parameter, so a test sees which parameter the safe command was computed with.
+pub struct Planar;
+
+impl<T: Real> Model<T, 5, 2> for Planar {
+    type Param = PlanarParams<T>;
+    fn dynamics<S: Scalar<T>>(&self, x: &[S; 5], u: &[S; 2], p: &Self::Param, dx: &mut [S; 5]) {
+        let a = u[0] / S::cst(p.mass_kg);
+        dx[0] = x[3];
+        dx[1] = x[4];
+        dx[2] = u[1];
+        dx[3] = -a * x[2].sin();
+        dx[4] = a * x[2].cos() - S::cst(T::of(G));
+    }
+    fn safe_input(&self, p: &Self::Param) -> [T; 2] {
+        [p.mass_kg * T::of(G), T::ZERO]
     }
 }
