@@ -354,7 +354,7 @@ where
     /// After a failure inside the solver: safe command, and an iterate the next call can start from.
     fn fail_reset(&mut self, x0: &[T; NX], e: Error) {
         self.fail();
-        if matches!(e, Error::NonFiniteResult | Error::Factorisation) {
+        if e.is_numerical() {
             let u = self.u0;
             self.initialize(x0, &u);
         }

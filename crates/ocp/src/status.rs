@@ -39,6 +39,8 @@ pub enum Error {
     NotPrepared,
     /// A path constraint or its Jacobian is NaN or infinite at the iterate.
     NonFiniteConstraint,
+    /// The QP solver failed; the [`QpError`] (also [`core::error::Error::source`]) says how.
+    Qp(QpError),
 }
 
 /// What one RTI feedback or one full SQP solve reports.
@@ -65,7 +67,14 @@ pub struct SolveInfo<T> {
     pub constraints_active: bool,
 }
 
-impl core::error::Error for Error {}
+impl core::error::Error for Error {
+    fn source(&self) -> Option<&(dyn core::error::Error + 'static)> {
+        match self {
+            Error::Qp(e) => Some(e),
+            _ => None,
+        }
+    }
+}
 
 impl core::error::Error for QpError {}
 
@@ -85,17 +94,20 @@ impl core::fmt::Display for QpError {
 
 impl From<QpError> for Error {
     fn from(e: QpError) -> Self {
-        match e {
-            QpError::NonFiniteData => Error::NonFiniteResult,
-            QpError::EmptyBox => {
-                Error::InvalidSettings("input bounds: lower bound not below upper")
-            }
-            QpError::Factorisation => Error::Factorisation,
-            QpError::Dimension => Error::BufferTooSmall,
-            QpError::InvalidSettings => Error::InvalidSettings("qp"),
-            #[allow(unreachable_patterns)]
-            _ => Error::NonFiniteResult,
-        }
+        Error::Qp(e)
+    }
+}
+
+impl Error {
+    /// Whether the failure was numerical (non-finite numbers or a matrix not positive
+    /// definite), after which the solver resets its iterate to the measured state.
+    pub fn is_numerical(&self) -> bool {
+        matches!(
+            self,
+            Error::NonFiniteResult
+                | Error::Factorisation
+                | Error::Qp(QpError::NonFiniteData | QpError::Factorisation)
+        )
     }
 }
 
@@ -113,7 +125,8 @@ impl Status {
 }
 
 impl Error {
-    /// A short machine-readable name (`non_finite_state`, ...).
+    /// A short machine-readable name (`non_finite_state`, ..., `qp_factorisation_failed`: a QP
+    /// error's name starts with `qp_`).
     pub fn as_str(&self) -> &'static str {
         match self {
             Error::NonFiniteState => "non_finite_state",
@@ -125,6 +138,15 @@ impl Error {
             Error::InvalidSettings(_) => "invalid_settings",
             Error::NotPrepared => "not_prepared",
             Error::NonFiniteConstraint => "non_finite_constraint",
+            Error::Qp(e) => match e {
+                QpError::NonFiniteData => "qp_non_finite_data",
+                QpError::EmptyBox => "qp_empty_box",
+                QpError::Factorisation => "qp_factorisation_failed",
+                QpError::Dimension => "qp_work_space_too_short",
+                QpError::InvalidSettings => "qp_invalid_settings",
+                #[allow(unreachable_patterns)]
+                _ => "qp_failed",
+            },
         }
     }
 }
@@ -149,6 +171,37 @@ impl core::fmt::Display for Error {
             Error::InvalidSettings(what) => write!(f, "invalid setting: {what}"),
             Error::NotPrepared => f.write_str("feedback called before prepare"),
             Error::NonFiniteConstraint => f.write_str("non-finite path constraint"),
+            Error::Qp(e) => write!(f, "QP solver failed: {e}"),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use core::error::Error as _;
+
+    extern crate std;
+    use std::string::ToString;
+
+    #[test]
+    fn a_qp_error_is_kept_as_the_cause() {
+        let e = Error::from(QpError::Factorisation);
+        assert_eq!(e, Error::Qp(QpError::Factorisation));
+        let cause = e.source().expect("a QP failure has a cause");
+        assert_eq!(
+            cause.downcast_ref::<QpError>(),
+            Some(&QpError::Factorisation)
+        );
+        assert_eq!(
+            e.to_string(),
+            "QP solver failed: QP Newton matrix not positive definite"
+        );
+        assert_eq!(e.as_str(), "qp_factorisation_failed");
+        assert!(e.is_numerical());
+        assert!(!Error::Qp(QpError::Dimension).is_numerical());
+        // The solver's own errors have no cause.
+        assert!(Error::NonFiniteState.source().is_none());
+        assert!(Error::NonFiniteResult.is_numerical() && !Error::NotPrepared.is_numerical());
     }
 }
