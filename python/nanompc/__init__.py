@@ -109,7 +109,8 @@ def _flags(values: Dict[str, Any]) -> list:
 def read_log(path) -> Dict[str, np.ndarray]:
     """A log.csv of ``nanompc sim --out`` as one numpy array per column.
 
-    Numeric columns are float64 (``qp_iters`` int64), ``status`` an array of str.
+    Numeric columns are float64 (``qp_iters`` int64), ``status`` and ``qp_fallback`` arrays of
+    str.
     """
     with open(path, newline="") as f:
         rows = list(csv.reader(f))
@@ -119,7 +120,7 @@ def read_log(path) -> Dict[str, np.ndarray]:
     cols = list(zip(*body)) if body else [()] * len(header)
     out: Dict[str, np.ndarray] = {}
     for name, col in zip(header, cols):
-        if name == "status":
+        if name in ("status", "qp_fallback"):
             out[name] = np.array(col, dtype=str)
         elif name == "qp_iters":
             out[name] = np.array(col, dtype=np.int64)

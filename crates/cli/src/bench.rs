@@ -269,6 +269,8 @@ pub fn cmd_bench(a: &BenchArgs, ctx: &mut Ctx<'_>) -> Result<(), CliError> {
     summary.metrics.final_pos_err_m = one.metrics.final_pos_err_m;
     summary.metrics.failures = one.metrics.failures;
     summary.metrics.qp_not_converged = one.metrics.qp_not_converged;
+    summary.metrics.status_counts = one.metrics.status_counts.clone();
+    summary.metrics.qp_fallback_counts = one.metrics.qp_fallback_counts.clone();
     summary.first_step_us = one.first_step_us;
     let acados = acados_median_us(n);
     let times: Vec<f64> = pooled.rows.iter().map(|r| r.stats.solve_us).collect();

@@ -374,9 +374,20 @@ fn json_prints_the_summary_keys() {
         "crash_t_s",
         "crash_reason",
         "config",
+        "status_counts",
+        "qp_fallback_counts",
     ] {
         assert!(v.get(k).is_some(), "missing {k}: {v}");
     }
+    // Every step is counted once under its status.
+    let counted: u64 = v["status_counts"]
+        .as_object()
+        .expect("status_counts is an object")
+        .values()
+        .map(|n| n.as_u64().expect("a count"))
+        .sum();
+    assert_eq!(counted, 200, "{v}");
+    assert!(v["qp_fallback_counts"].is_object(), "{v}");
     for k in ["median", "mean", "p99", "max"] {
         assert!(v["solve_us"][k].is_number(), "solve_us.{k}");
     }

@@ -278,6 +278,7 @@ where
                     kkt: T::of(f64::NAN),
                     slack_max: q.slack_max,
                     constraints_active: q.constraints_active,
+                    active_set_fallback: q.fallback,
                 })
             }
             Err(e) => {
@@ -299,6 +300,7 @@ where
         let mut slack_max = T::ZERO;
         let mut qp_status = Status::Converged;
         let mut constraints_active = false;
+        let mut active_set_fallback = None;
         self.last_step = T::INFINITY;
         for it in 0..=self.settings.sqp_max_iter {
             let kkt = match self.linearize().and_then(|_| self.gradient(x0)) {
@@ -327,6 +329,7 @@ where
                     kkt,
                     slack_max,
                     constraints_active,
+                    active_set_fallback,
                 });
             }
             match self.qp_step(x0) {
@@ -336,6 +339,7 @@ where
                     slack_max = q.slack_max;
                     qp_status = q.status;
                     constraints_active = q.constraints_active;
+                    active_set_fallback = q.fallback.or(active_set_fallback);
                 }
                 Err(e) => {
                     self.fail_reset(x0, e);

@@ -1,6 +1,7 @@
 //! Outcomes of a solve: [`Status`] for how a successful call ended, [`Error`] for why it failed.
 
 use crate::qp::QpError;
+use crate::qp::active_set::ActiveSetError;
 
 /// How a solve that produced a usable input ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -65,6 +66,10 @@ pub struct SolveInfo<T> {
     /// Whether the path constraints shaped the (last) QP's solution: the unconstrained step
     /// violated one of them.
     pub constraints_active: bool,
+    /// Why the dual active-set method last gave up on a QP of this call (the interior point
+    /// solved that QP instead); `None` when it never did. Counted over the solver's life in
+    /// [`crate::RtiSolver::active_set_fallbacks`].
+    pub active_set_fallback: Option<ActiveSetError>,
 }
 
 impl core::error::Error for Error {

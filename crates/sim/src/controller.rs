@@ -73,6 +73,9 @@ pub struct StepStats {
     pub constraint_violation: f64,
     /// Whether the path constraints shaped the step (the unconstrained QP step violated one).
     pub constrained: bool,
+    /// Why the engine's dual active-set method gave up on the step's QP (the interior point
+    /// solved it instead); `None` when it did not, and for controllers without one.
+    pub qp_fallback: Option<nanompc_ocp::qp::ActiveSetError>,
 }
 
 /// A feedback controller run at a fixed period.

@@ -4,6 +4,7 @@ use crate::controller::StepStatus;
 use crate::runner::RunResult;
 use nanompc_ocp::Status;
 use serde::Serialize;
+use std::collections::BTreeMap;
 
 /// Order statistics of per-step solver times.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
@@ -90,6 +91,21 @@ pub struct Metrics {
     pub softened_steps: usize,
     /// Steps whose QP the path constraints shaped (its unconstrained step violated one).
     pub constrained_steps: usize,
+    /// Steps per status name (the log's `status` column: `converged`, `softened`,
+    /// `non_finite_state`, `ok`, ...).
+    pub status_counts: BTreeMap<&'static str, usize>,
+    /// Steps whose QP the dual active-set method gave up on, per reason (the log's
+    /// `qp_fallback` column: `degenerate`, `too_many_active`, ...); empty when it never did.
+    pub qp_fallback_counts: BTreeMap<&'static str, usize>,
+}
+
+/// How often each name occurs (`None`s left out).
+fn count(names: impl Iterator<Item = Option<&'static str>>) -> BTreeMap<&'static str, usize> {
+    let mut m = BTreeMap::new();
+    for n in names.flatten() {
+        *m.entry(n).or_insert(0) += 1;
+    }
+    m
 }
 
 impl Metrics {
@@ -144,6 +160,8 @@ impl Metrics {
                 .filter(|r| r.stats.status == StepStatus::Solved(Status::Softened))
                 .count(),
             constrained_steps: rows.iter().filter(|r| r.stats.constrained).count(),
+            status_counts: count(rows.iter().map(|r| Some(r.stats.status.as_str()))),
+            qp_fallback_counts: count(rows.iter().map(|r| r.stats.qp_fallback.map(|e| e.as_str()))),
         }
     }
 }

@@ -425,6 +425,7 @@ impl NmpcController {
                 stats.status = StepStatus::Solved(info.status);
                 stats.slack_max = info.slack_max;
                 stats.constrained = info.constraints_active;
+                stats.qp_fallback = info.active_set_fallback;
             }
             Err(e) => {
                 stats.status = StepStatus::Failed(e);

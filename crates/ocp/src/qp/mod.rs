@@ -25,6 +25,7 @@ pub mod ipm;
 pub mod riccati;
 pub mod strategy;
 
+pub use active_set::ActiveSetError;
 pub use dense::DenseKkt;
 pub use ipm::{
     BoxQp, IpmSettings, IpmVectors, IpmWork, QpError, QpInfo, QpStatus, SoftRows, ipm_vectors_len,

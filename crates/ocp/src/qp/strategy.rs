@@ -47,6 +47,9 @@ pub struct QpReport<T> {
     pub slack_max: T,
     /// Whether the unconstrained step violated a path constraint.
     pub constraints_active: bool,
+    /// Why the dual active-set method gave up on this QP (the interior point solved it), the
+    /// last reason over the rounds; `None` when it did not give up or did not run.
+    pub fallback: Option<ActiveSetError>,
 }
 
 /// The interior-point fallbacks of the dual active-set method: how many QPs it gave up on
@@ -219,6 +222,7 @@ pub(crate) fn solve<T: Real, const NX: usize, const NU: usize>(
             kkt,
             slack_max: T::ZERO,
             constraints_active: false,
+            fallback: None,
         });
     }
     let mut g_max = T::ZERO;
@@ -232,6 +236,7 @@ pub(crate) fn solve<T: Real, const NX: usize, const NU: usize>(
         Method::InteriorPoint
     };
     let mut iterations = 0;
+    let mut fallback = None;
     for round in 0..ROUNDS {
         let mut outcome = None;
         if method == Method::ActiveSet {
@@ -247,6 +252,7 @@ pub(crate) fn solve<T: Real, const NX: usize, const NU: usize>(
                 Err(e) => {
                     mem.fallbacks.count += 1;
                     mem.fallbacks.last = Some(e);
+                    fallback = Some(e);
                     unconstrained_step(&mut p.kkt, g, w.z);
                 }
             }
@@ -280,6 +286,7 @@ pub(crate) fn solve<T: Real, const NX: usize, const NU: usize>(
             kkt,
             slack_max,
             constraints_active: rows_violated,
+            fallback,
         });
     }
     // The last round always returns.
@@ -613,6 +620,7 @@ mod tests {
         let fb = s.active_set_fallbacks();
         if cfg!(feature = "active-set") {
             assert_eq!(fb, Fallbacks::default(), "solved by the active set");
+            assert_eq!(info.active_set_fallback, None);
         }
         // An exact penalty without a quadratic term: the active set refuses, the interior point
         // solves, and the statistics say why.
@@ -629,6 +637,22 @@ mod tests {
         let fb = s.active_set_fallbacks();
         assert_eq!(fb.count, 1);
         assert_eq!(fb.last, Some(ActiveSetError::NotStrictlyConvex));
+        // The step's own report carries the reason too.
+        assert_eq!(
+            info.active_set_fallback,
+            Some(ActiveSetError::NotStrictlyConvex)
+        );
+        // The next step without a fallback reports none, while the count stays.
+        let mut s2 = RtiSolver::builder(Di, ocp(1e3)).build_owned().unwrap();
+        assert_eq!(step(&mut s2).active_set_fallback, None);
+        // A full SQP solve reports the reason of its QPs as well.
+        s.initialize(&[0.0, 0.0], &[0.0]);
+        let info = s.solve(&[0.0, 0.0]).unwrap();
+        assert_eq!(
+            info.active_set_fallback,
+            Some(ActiveSetError::NotStrictlyConvex)
+        );
+        assert!(s.active_set_fallbacks().count > 1);
         // The limit holds along the predicted trajectory (to the QP tolerance).
         for k in 0..=10 {
             assert!(s.state(k).unwrap()[1] < 0.5 + 1e-6, "stage {k}");
