@@ -7,7 +7,7 @@ use crate::integrator::Integrator;
 use crate::model::Model;
 use crate::qp::KktSystem;
 use crate::qp::dense::{DenseKkt, condense_hessian, condense_rows};
-use crate::qp::riccati::RiccatiKkt;
+use crate::qp::riccati::{RiccatiKkt, RiccatiWork};
 use crate::real::Real;
 use crate::rti::{QpMethod, RtiSolver};
 use crate::settings::ROW_FAR;
@@ -139,23 +139,14 @@ where
         let ok = if !dense {
             // Every per-stage block sliced to the horizon: the compiler sees equal lengths
             // and drops the bounds checks of the recursion.
-            let mut sys = RiccatiKkt {
-                a: &v.a[..n],
-                b: &v.b[..n],
-                q: &self.q_dt,
-                s: &self.s_dt,
-                r: &self.r_dt,
-                q_n: &self.ocp.cost.q_n,
-                g: &[],
+            let work = RiccatiWork {
                 y: &mut v.ric.y[..n],
                 l: &mut v.ric.l[..n],
                 v: &mut v.ric.v[..n],
                 dx: &mut v.ric.dx[..n + 1],
-                row_x: &[],
-                row_u: &[],
-                nc: 0,
-                row_on: &[],
             };
+            let (q, s, r, q_n) = (&self.q_dt, &self.s_dt, &self.r_dt, &self.ocp.cost.q_n);
+            let mut sys = RiccatiKkt::new(&v.a[..n], &v.b[..n], q, s, r, q_n, work);
             sys.factor(&[])
         } else {
             let (h, l) = (v.hess, v.factor);

@@ -8,7 +8,7 @@ use common::{G, Planar, PlanarParams, assert_close};
 
 use nanompc_ocp::linalg::{cholesky_packed, cholesky_solve_packed, packed_len, symv_packed};
 use nanompc_ocp::qp::KktSystem;
-use nanompc_ocp::qp::riccati::RiccatiKkt;
+use nanompc_ocp::qp::riccati::{RiccatiKkt, RiccatiWork};
 use nanompc_ocp::{AnyErk, Erk, Integrator, LsqCost, Ocp, QpMethod, RtiSolver, SolverSettings};
 
 const NX: usize = 5;
@@ -62,23 +62,13 @@ fn riccati_operations_equal_the_dense_condensed_ones() {
         vec![[0.0; NU]; n],
         vec![[0.0; NX]; n + 1],
     );
-    let mut ric = RiccatiKkt {
-        a: &a,
-        b: &b,
-        q: &q,
-        s: &s,
-        r: &r,
-        q_n: &q_n,
-        g: &g,
+    let work = RiccatiWork {
         y: &mut ys,
         l: &mut ls,
         v: &mut vs,
         dx: &mut dxs,
-        row_x: &[],
-        row_u: &[],
-        nc: 0,
-        row_on: &[],
     };
+    let mut ric = RiccatiKkt::new(&a, &b, &q, &s, &r, &q_n, work).with_gradient(&g);
     let z: Vec<f64> = (0..nv).map(|_| lcg(&mut seed)).collect();
     // grad: H z + g.
     let mut gd = vec![0.0; nv];
@@ -121,9 +111,7 @@ fn riccati_operations_equal_the_dense_condensed_ones() {
     let row_u: Vec<[f64; NU]> = (0..m)
         .map(|j| core::array::from_fn(|_| if j >= n * nc { 0.0 } else { lcg(&mut seed) }))
         .collect();
-    ric.row_x = &row_x;
-    ric.row_u = &row_u;
-    ric.nc = nc;
+    let mut ric = ric.with_rows(&row_x, &row_u, nc);
     assert_eq!(ric.rows(), m);
     let mut gm = vec![0.0; m * nv];
     for c in 0..nv {

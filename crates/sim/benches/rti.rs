@@ -7,7 +7,7 @@ use nanompc_ocp::QpMethod;
 use nanompc_ocp::linalg::{cholesky_packed, packed_len};
 use nanompc_ocp::qp::KktSystem;
 use nanompc_ocp::qp::dense::condense_hessian;
-use nanompc_ocp::qp::riccati::RiccatiKkt;
+use nanompc_ocp::qp::riccati::{RiccatiKkt, RiccatiWork};
 use nanompc_ocp::{Erk, Integrator};
 use nanompc_quad::{NU, NX, RateModel, RateParams, Vehicle};
 use nanompc_sim::nmpc::{NmpcConfig, NmpcController};
@@ -102,23 +102,13 @@ fn bench(c: &mut Criterion) {
         let mut vs = vec![[0.0; NU]; n];
         let mut dxs = vec![[0.0; NX]; n + 1];
         let g = vec![0.1; n * NU];
-        let mut kkt = RiccatiKkt {
-            a: &a,
-            b: &b,
-            q: &q,
-            s: &s,
-            r: &r,
-            q_n: &q,
-            g: &g,
+        let work = RiccatiWork {
             y: &mut ys,
             l: &mut ls,
             v: &mut vs,
             dx: &mut dxs,
-            row_x: &[],
-            row_u: &[],
-            nc: 0,
-            row_on: &[],
         };
+        let mut kkt = RiccatiKkt::new(&a, &b, &q, &s, &r, &q, work).with_gradient(&g);
         c.bench_function(&format!("riccati_factor_n{n}"), |bn| {
             bn.iter(|| kkt.factor(black_box(&[])))
         });

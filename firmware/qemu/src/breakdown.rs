@@ -12,7 +12,7 @@ use core::hint::black_box;
 use nanompc_ocp::qp::dense::condense_hessian;
 use nanompc_ocp::linalg::{cholesky_packed, cholesky_solve_packed, packed_len};
 use nanompc_ocp::qp::KktSystem;
-use nanompc_ocp::qp::riccati::{RiccatiKkt, riccati_len};
+use nanompc_ocp::qp::riccati::{RiccatiKkt, RiccatiWork, riccati_len};
 use nanompc_ocp::{Dual, Erk, Integrator, Model};
 use nanompc_onboard::OnboardConfig;
 use nanompc_quad::{NU, NX, RateErk, RateModel, RateParams};
@@ -181,23 +181,13 @@ fn riccati_pieces(
     let (l_flat, rest) = rest.split_at_mut(n * NU * NU);
     let (v_flat, rest) = rest.split_at_mut(n * NU);
     let dx_flat = &mut rest[..(n + 1) * NX];
-    let mut sys = RiccatiKkt::<f32, NX, NU> {
-        a,
-        b,
-        q,
-        s,
-        r,
-        q_n,
-        g: &[],
+    let work = RiccatiWork {
         y: y_flat.as_chunks_mut::<NX>().0.as_chunks_mut::<NU>().0,
         l: l_flat.as_chunks_mut::<NU>().0.as_chunks_mut::<NU>().0,
         v: v_flat.as_chunks_mut::<NU>().0,
         dx: dx_flat.as_chunks_mut::<NX>().0,
-        row_x: &[],
-        row_u: &[],
-        nc: 0,
-        row_on: &[],
     };
+    let mut sys = RiccatiKkt::<f32, NX, NU>::new(a, b, q, s, r, q_n, work);
     let c0 = count();
     let ok = sys.factor(&[]);
     let c1 = count();

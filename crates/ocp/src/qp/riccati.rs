@@ -26,44 +26,122 @@ use crate::real::Real;
 #[derive(Debug)]
 pub struct RiccatiKkt<'a, T, const NX: usize, const NU: usize> {
     /// Dynamics Jacobians `A_k`.
-    pub a: &'a [[[T; NX]; NX]],
+    a: &'a [[[T; NX]; NX]],
     /// Input Jacobians `B_k`.
-    pub b: &'a [[[T; NU]; NX]],
+    b: &'a [[[T; NU]; NX]],
     /// Stage weights (already scaled by dt) and terminal weight.
-    pub q: &'a [[T; NX]; NX],
+    q: &'a [[T; NX]; NX],
     /// Cross weight `S` (rows: inputs).
-    pub s: &'a [[T; NX]; NU],
+    s: &'a [[T; NX]; NU],
     /// Input weight `R`.
-    pub r: &'a [[T; NU]; NU],
+    r: &'a [[T; NU]; NU],
     /// Terminal weight `W_N`.
-    pub q_n: &'a [[T; NX]; NX],
+    q_n: &'a [[T; NX]; NX],
     /// The QP's linear term `g` (the gradient at `du = 0`); may be empty while only factorising.
-    pub g: &'a [T],
+    g: &'a [T],
     /// `Y_k = L_k^{-1} Se_k` per stage.
-    pub y: &'a mut [[[T; NX]; NU]],
+    y: &'a mut [[[T; NX]; NU]],
     /// `L_k`, lower triangular with the *inverse* of its diagonal stored on the diagonal.
-    pub l: &'a mut [[[T; NU]; NU]],
+    l: &'a mut [[[T; NU]; NU]],
     /// Scratch: one vector per stage.
-    pub v: &'a mut [[T; NU]],
+    v: &'a mut [[T; NU]],
     /// Scratch: one state vector per stage boundary (`N + 1`).
-    pub dx: &'a mut [[T; NX]],
+    dx: &'a mut [[T; NX]],
     /// General rows: `nc` per stage boundary `k = 0..=N`, row `j` of stage `k` at `k nc + j`,
     /// `C = d row / d dx_k` here and `D = d row / d du_k` in `row_u` (unused at `k = N`).
     /// Empty for none.
-    pub row_x: &'a [[T; NX]],
+    row_x: &'a [[T; NX]],
     /// See `row_x`.
-    pub row_u: &'a [[T; NU]],
+    row_u: &'a [[T; NU]],
     /// Rows per stage.
-    pub nc: usize,
+    nc: usize,
     /// Row mask (1 in, 0 out) for [`KktSystem::rows_mul`] and [`KktSystem::rows_tmul_add`];
     /// empty: every row.
-    pub row_on: &'a [T],
+    row_on: &'a [T],
 }
 
 /// Storage [`RiccatiKkt`] needs for horizon `n`, in `T`s: `Y`, `L`, one input and one state
 /// vector per stage.
 pub const fn riccati_len(nx: usize, nu: usize, n: usize) -> usize {
     n * (nu * nx + nu * nu + nu) + (n + 1) * nx
+}
+
+/// The storage the recursion writes ([`riccati_len`] `T`s in all), one block per stage (`N`
+/// of `Y_k`, `L_k` and `v`) and per stage boundary (`N + 1` of `dx`).
+#[derive(Debug)]
+pub struct RiccatiWork<'a, T, const NX: usize, const NU: usize> {
+    /// `Y_k = L_k^{-1} Se_k`.
+    pub y: &'a mut [[[T; NX]; NU]],
+    /// `L_k`, with the inverse of its diagonal on the diagonal.
+    pub l: &'a mut [[[T; NU]; NU]],
+    /// One input vector per stage.
+    pub v: &'a mut [[T; NU]],
+    /// One state vector per stage boundary.
+    pub dx: &'a mut [[T; NX]],
+}
+
+impl<'a, T: Real, const NX: usize, const NU: usize> RiccatiKkt<'a, T, NX, NU> {
+    /// The KKT system of the stage QP with the Jacobians `A_k`, `B_k` (one per stage: their
+    /// length is the horizon), the stage weights `Q`, `S`, `R` (already scaled by dt) and the
+    /// terminal weight `W_N`, writing into `work`; without a linear term and without rows
+    /// ([`Self::with_gradient`], [`Self::with_rows`]).
+    #[inline(always)]
+    pub fn new(
+        a: &'a [[[T; NX]; NX]],
+        b: &'a [[[T; NU]; NX]],
+        q: &'a [[T; NX]; NX],
+        s: &'a [[T; NX]; NU],
+        r: &'a [[T; NU]; NU],
+        q_n: &'a [[T; NX]; NX],
+        work: RiccatiWork<'a, T, NX, NU>,
+    ) -> Self {
+        Self {
+            a,
+            b,
+            q,
+            s,
+            r,
+            q_n,
+            g: &[],
+            y: work.y,
+            l: work.l,
+            v: work.v,
+            dx: work.dx,
+            row_x: &[],
+            row_u: &[],
+            nc: 0,
+            row_on: &[],
+        }
+    }
+
+    /// With the QP's linear term `g` (the gradient at `du = 0`; `N NU` numbers).
+    #[inline(always)]
+    #[must_use]
+    pub fn with_gradient(mut self, g: &'a [T]) -> Self {
+        self.g = g;
+        self
+    }
+
+    /// With `nc` general rows per stage boundary `k = 0..=N`: row `j` of stage `k` at
+    /// `k nc + j`, `C = d row / d dx_k` in `row_x` and `D = d row / d du_k` in `row_u` (unused
+    /// at `k = N`).
+    #[inline(always)]
+    #[must_use]
+    pub fn with_rows(mut self, row_x: &'a [[T; NX]], row_u: &'a [[T; NU]], nc: usize) -> Self {
+        self.row_x = row_x;
+        self.row_u = row_u;
+        self.nc = nc;
+        self
+    }
+
+    /// With the row mask (1 in, 0 out) of [`KktSystem::rows_mul`] and
+    /// [`KktSystem::rows_tmul_add`]; empty (the default): every row.
+    #[inline(always)]
+    #[must_use]
+    pub fn with_row_mask(mut self, on: &'a [T]) -> Self {
+        self.row_on = on;
+        self
+    }
 }
 
 impl<T: Real, const NX: usize, const NU: usize> RiccatiKkt<'_, T, NX, NU> {

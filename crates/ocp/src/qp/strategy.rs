@@ -13,7 +13,7 @@
 //! The caller expands the input steps into state steps (the forward sweep of the stage QP).
 
 use super::active_set::{ActiveSetError, Rows, WarmSet, solve_soft_active_set};
-use super::riccati::RiccatiKkt;
+use super::riccati::{RiccatiKkt, RiccatiWork};
 use crate::constraints::PathConstraints;
 use crate::integrator::Integrator;
 use crate::model::Model;
@@ -63,13 +63,7 @@ pub struct Fallbacks {
 }
 
 /// The blocks of the Riccati factors.
-#[derive(Debug)]
-pub(crate) struct RiccatiParts<'a, T, const NX: usize, const NU: usize> {
-    pub(crate) y: &'a mut [[[T; NX]; NU]],
-    pub(crate) l: &'a mut [[[T; NU]; NU]],
-    pub(crate) v: &'a mut [[T; NU]],
-    pub(crate) dx: &'a mut [[T; NX]],
-}
+pub(crate) type RiccatiParts<'a, T, const NX: usize, const NU: usize> = RiccatiWork<'a, T, NX, NU>;
 
 /// Everything either KKT system of the stage QP is made of (borrowed from the solver's buffer).
 pub(crate) struct KktParts<'a, T, const NX: usize, const NU: usize> {
@@ -101,23 +95,19 @@ impl<T: Real, const NX: usize, const NU: usize> KktParts<'_, T, NX, NU> {
         if self.riccati {
             // Every per-stage block sliced to the horizon (equal lengths: no bounds checks).
             let n = self.a.len();
-            AnyKkt::Riccati(RiccatiKkt {
-                a: self.a,
-                b: &self.b[..n],
-                q: self.q,
-                s: self.s,
-                r: self.r,
-                q_n: self.q_n,
-                g: self.g,
+            let work = RiccatiWork {
                 y: &mut self.ric.y[..n],
                 l: &mut self.ric.l[..n],
                 v: &mut self.ric.v[..n],
                 dx: &mut self.ric.dx[..n + 1],
-                row_x: self.rx,
-                row_u: self.ru,
-                nc: self.nc,
-                row_on: on,
-            })
+            };
+            let (q, s, r, q_n) = (self.q, self.s, self.r, self.q_n);
+            let kkt = RiccatiKkt::new(self.a, &self.b[..n], q, s, r, q_n, work);
+            AnyKkt::Riccati(
+                kkt.with_gradient(self.g)
+                    .with_rows(self.rx, self.ru, self.nc)
+                    .with_row_mask(on),
+            )
         } else {
             let n = self.a.len();
             let mut k = DenseKkt::new(n * NU, self.hess, self.g, &mut *self.factor);
