@@ -154,23 +154,12 @@ pub fn solve_box_qp<T: Real>(
         g_max = g_max.max(gi.abs());
     }
     let mut sys = DenseKkt::new(n, qp.h, qp.g, &mut *w.l);
-    let mut v = IpmVectors {
-        z: &mut *w.z,
-        lam: &mut *w.lam,
-        nu: &mut *w.nu,
-        s: &mut *w.s,
-        t: &mut *w.t,
-        dz: &mut *w.dz,
-        dz_aff: &mut *w.dz_aff,
-        rd: &mut *w.rd,
-        diag: &mut *w.diag,
-    };
     solve_box_ipm(
         &mut sys,
         qp.lb,
         qp.ub,
         T::ONE + g_max,
-        &mut v,
+        &mut w.vectors,
         settings,
         warm,
     )

@@ -5,7 +5,8 @@ use super::QpError;
 use crate::linalg::{packed_len, split_equal};
 use crate::real::Real;
 
-/// The interior-point vectors (see [`IpmWork`], which adds a dense factor).
+/// The interior-point vectors, every slice at least `n` long (see [`IpmWork`], which adds a
+/// dense factor).
 #[derive(Debug)]
 pub struct IpmVectors<'a, T> {
     /// Primal iterate / solution.
@@ -14,17 +15,17 @@ pub struct IpmVectors<'a, T> {
     pub lam: &'a mut [T],
     /// Multipliers of `z <= ub`.
     pub nu: &'a mut [T],
-    /// Slacks of the lower bounds.
+    /// Slacks of the lower bounds, `z - lb`.
     pub s: &'a mut [T],
-    /// Slacks of the upper bounds.
+    /// Slacks of the upper bounds, `ub - z`.
     pub t: &'a mut [T],
-    /// Newton direction.
+    /// Newton direction (primal).
     pub dz: &'a mut [T],
-    /// Affine-scaling direction.
+    /// Affine-scaling direction (primal).
     pub dz_aff: &'a mut [T],
     /// Stationarity residual.
     pub rd: &'a mut [T],
-    /// Barrier diagonal.
+    /// Diagonal of the barrier term.
     pub diag: &'a mut [T],
 }
 
@@ -54,30 +55,16 @@ impl<'a, T> IpmVectors<'a, T> {
     }
 }
 
-/// Work space of the interior-point method; every slice at least `n` long, `l` at least
-/// `packed_len(n)`. `z` holds the starting point on entry (when warm starting) and the solution on
-/// exit; `lam` and `nu` the multipliers of the lower and upper bounds.
+/// Work space of the dense interior-point method ([`crate::qp::solve_box_qp`]): the
+/// [`IpmVectors`] (reached directly through `Deref`: `w.z`, `w.lam`, ...) and the dense factor.
+/// `z` holds the starting point on entry (when warm starting) and the solution on exit; `lam`
+/// and `nu` the multipliers of the lower and upper bounds.
 #[derive(Debug)]
 pub struct IpmWork<'a, T> {
-    /// Primal iterate / solution.
-    pub z: &'a mut [T],
-    /// Multipliers of `z >= lb`.
-    pub lam: &'a mut [T],
-    /// Multipliers of `z <= ub`.
-    pub nu: &'a mut [T],
-    /// Slacks of the lower bounds, `z - lb`.
-    pub s: &'a mut [T],
-    /// Slacks of the upper bounds, `ub - z`.
-    pub t: &'a mut [T],
-    /// Newton direction (primal).
-    pub dz: &'a mut [T],
-    /// Affine-scaling direction (primal).
-    pub dz_aff: &'a mut [T],
-    /// Stationarity residual.
-    pub rd: &'a mut [T],
-    /// Diagonal of the barrier term.
-    pub diag: &'a mut [T],
-    /// Cholesky factor of the Newton matrix (see [`crate::linalg::cholesky_packed`]).
+    /// The iterate, directions and residual vectors.
+    pub vectors: IpmVectors<'a, T>,
+    /// Cholesky factor of the Newton matrix (see [`crate::linalg::cholesky_packed`]), at least
+    /// `packed_len(n)` long.
     pub l: &'a mut [T],
 }
 
@@ -93,30 +80,22 @@ impl<'a, T> IpmWork<'a, T> {
             return Err(QpError::Dimension);
         }
         let (vectors, rest) = buf.split_at_mut(ipm_vectors_len(n));
-        let IpmVectors {
-            z,
-            lam,
-            nu,
-            s,
-            t,
-            dz,
-            dz_aff,
-            rd,
-            diag,
-        } = IpmVectors::from_slice(n, vectors)?;
+        let vectors = IpmVectors::from_slice(n, vectors)?;
         let (l, _) = rest.split_at_mut(packed_len(n));
-        Ok(Self {
-            z,
-            lam,
-            nu,
-            s,
-            t,
-            dz,
-            dz_aff,
-            rd,
-            diag,
-            l,
-        })
+        Ok(Self { vectors, l })
+    }
+}
+
+impl<'a, T> core::ops::Deref for IpmWork<'a, T> {
+    type Target = IpmVectors<'a, T>;
+    fn deref(&self) -> &Self::Target {
+        &self.vectors
+    }
+}
+
+impl<T> core::ops::DerefMut for IpmWork<'_, T> {
+    fn deref_mut(&mut self) -> &mut Self::Target {
+        &mut self.vectors
     }
 }
 
