@@ -249,6 +249,12 @@ fn chol_solve<T: Real>(q: usize, l: &[T], x: &mut [T]) {
 /// Solves the soft QP. On entry `sys` holds the factor of `H` (so `sys.solve` applies
 /// `H^{-1}`) and its rows mask selects `rows.on`; `z` is `-H^{-1} g`. On exit `z` and `sig` (the
 /// soft slacks, 0 for rows that do not take part) are the solution.
+///
+/// The steps: `State::start` (every soft slack on its bound), then while a constraint is
+/// violated (`State::most_violated`, the previous solve's set first): its direction
+/// (`State::direction`), and partial steps (`State::step`) that remove active constraints
+/// (`State::remove`) until a full step adds it (`State::add`); `State::finish` writes the
+/// solution and keeps the set for the next solve.
 #[allow(clippy::too_many_arguments)]
 pub fn solve_soft_active_set<T: Real, K: KktSystem<T>>(
     sys: &mut K,
@@ -267,108 +273,207 @@ pub fn solve_soft_active_set<T: Real, K: KktSystem<T>>(
     if sig.len() < m || z.len() < n || lb.len() < n || ub.len() < n || sys.rows() < m {
         return Err(ActiveSetError::Dimension);
     }
-    let on = |j: usize| rows.on[j] != T::ZERO;
-    let mut act = [Con::Slack(0); MAX_ACTIVE];
-    let mut q = 0usize;
-    // Index of a constraint in the flags.
-    let slot = |c: Con| match c {
-        Con::Row(j) => j as usize,
-        Con::Slack(j) => m + j as usize,
-        Con::Upper(i) => 2 * m + i as usize,
-        Con::Lower(i) => 2 * m + n + i as usize,
-    };
-    wk.flags.iter_mut().for_each(|f| *f = T::ZERO);
-    // Start: every soft slack held at zero by its bound, multiplier l1 (dual feasible).
-    for j in 0..m {
-        wk.xs[j] = T::ZERO;
-        if !on(j) {
-            continue;
-        }
-        if !(rows.l2[j] > T::ZERO) {
-            return Err(ActiveSetError::NotStrictlyConvex);
-        }
-        if q == MAX_ACTIVE {
-            return Err(ActiveSetError::TooManyActive);
-        }
-        act[q] = Con::Slack(j as u32);
-        wk.flags[m + j] = T::ONE;
-        wk.u[q] = rows.l1[j];
-        wk.w[q * n..(q + 1) * n]
-            .iter_mut()
-            .for_each(|x| *x = T::ZERO);
-        q += 1;
-    }
-    // S = N' H^{-1} N for the slack bounds: diag(1 / l2).
-    for a in 0..q {
-        for b in 0..q {
-            wk.s[a * MAX_ACTIVE + b] = T::ZERO;
-        }
-        if let Con::Slack(j) = act[a] {
-            wk.s[a * MAX_ACTIVE + a] = T::ONE / rows.l2[j as usize];
-        }
-    }
-    if !chol(q, wk.s, wk.l) {
-        return Err(ActiveSetError::Degenerate);
-    }
-    let mut steps = 0usize;
-    sys.rows_mul(z, wk.gx);
+    let b = Bounds { lb, ub };
+    let mut st = State::start(n, m, wk, rows)?;
+    sys.rows_mul(z, st.wk.gx);
     // The last solve's constraints are tried first, in their order, each one while violated.
-    let prev = *warm;
-    let mut next_warm = 0usize;
-    let valid = |c: Con| match c {
-        Con::Row(j) | Con::Slack(j) => (j as usize) < m && on(j as usize),
-        Con::Upper(i) | Con::Lower(i) => (i as usize) < n,
+    let mut warm_next = WarmCursor {
+        prev: *warm,
+        next: 0,
     };
-    loop {
-        let is_active = |c: Con, flags: &[T]| flags[slot(c)] != T::ZERO;
-        let mut warm_p = None;
-        while next_warm < prev.n {
-            let c = prev.ids[next_warm];
-            next_warm += 1;
-            if valid(c)
-                && !is_active(c, wk.flags)
-                && violation(c, z, wk.gx, wk.xs, rows, lb, ub) > tol
-            {
-                warm_p = Some(c);
-                break;
+    let mut steps = 0usize;
+    while let Some(p) = st.most_violated(&mut warm_next, z, rows, b, tol) {
+        st.direction(sys, p, rows);
+        // p's multiplier so far.
+        let mut up = T::ZERO;
+        loop {
+            steps += 1;
+            if steps > MAX_STEPS {
+                return Err(ActiveSetError::MaxSteps);
+            }
+            match st.step(p, z, rows, b, &mut up)? {
+                Step::Add => {
+                    st.add(p, up)?;
+                    break;
+                }
+                Step::Remove(k) => st.remove(k)?,
             }
         }
-        // Else the most violated inactive constraint.
-        let mut best = (T::ZERO, None::<Con>);
-        if let Some(c) = warm_p {
-            best = (T::INFINITY, Some(c));
-        }
+    }
+    st.finish(warm, rows, z, sig, steps)
+}
+
+/// The box of the inputs.
+#[derive(Clone, Copy)]
+struct Bounds<'a, T> {
+    lb: &'a [T],
+    ub: &'a [T],
+}
+
+/// Where the previous solve's active set is in being tried again.
+struct WarmCursor {
+    prev: WarmSet,
+    next: usize,
+}
+
+/// What a partial step ended on.
+enum Step {
+    /// The violated constraint's own step was the shorter one: it joins the active set.
+    Add,
+    /// The multiplier of active constraint `k` reached zero first: it leaves.
+    Remove(usize),
+}
+
+impl<T: Real> Rows<'_, T> {
+    #[inline(always)]
+    fn takes_part(&self, j: usize) -> bool {
+        self.on[j] != T::ZERO
+    }
+}
+
+/// The dual method's state: the active constraints `act[..q]` (their multipliers in `wk.u`,
+/// their `H^{-1} n_a` in `wk.w`, the Schur complement `S = N' H^{-1} N` and its factor) and the
+/// primal point's slacks and rows (`wk.xs`, `wk.gx = G z`).
+struct State<'a, T> {
+    n: usize,
+    m: usize,
+    act: [Con; MAX_ACTIVE],
+    q: usize,
+    wk: Work<'a, T>,
+}
+
+impl<'a, T: Real> State<'a, T> {
+    /// Every soft slack of a row that takes part held at zero by its bound, with multiplier
+    /// `l1` (dual feasible); `S = diag(1 / l2)`.
+    #[inline(always)]
+    fn start(
+        n: usize,
+        m: usize,
+        wk: Work<'a, T>,
+        rows: Rows<'_, T>,
+    ) -> Result<Self, ActiveSetError> {
+        let mut st = Self {
+            n,
+            m,
+            act: [Con::Slack(0); MAX_ACTIVE],
+            q: 0,
+            wk,
+        };
+        let wk = &mut st.wk;
+        wk.flags.iter_mut().for_each(|f| *f = T::ZERO);
         for j in 0..m {
-            if !on(j) || warm_p.is_some() {
+            wk.xs[j] = T::ZERO;
+            if !rows.takes_part(j) {
+                continue;
+            }
+            if !(rows.l2[j] > T::ZERO) {
+                return Err(ActiveSetError::NotStrictlyConvex);
+            }
+            if st.q == MAX_ACTIVE {
+                return Err(ActiveSetError::TooManyActive);
+            }
+            let q = st.q;
+            st.act[q] = Con::Slack(j as u32);
+            wk.flags[m + j] = T::ONE;
+            wk.u[q] = rows.l1[j];
+            wk.w[q * n..(q + 1) * n]
+                .iter_mut()
+                .for_each(|x| *x = T::ZERO);
+            st.q += 1;
+        }
+        let q = st.q;
+        for a in 0..q {
+            for b in 0..q {
+                wk.s[a * MAX_ACTIVE + b] = T::ZERO;
+            }
+            if let Con::Slack(j) = st.act[a] {
+                wk.s[a * MAX_ACTIVE + a] = T::ONE / rows.l2[j as usize];
+            }
+        }
+        if !chol(q, wk.s, wk.l) {
+            return Err(ActiveSetError::Degenerate);
+        }
+        Ok(st)
+    }
+
+    /// Index of a constraint in the flags.
+    #[inline(always)]
+    fn slot(&self, c: Con) -> usize {
+        match c {
+            Con::Row(j) => j as usize,
+            Con::Slack(j) => self.m + j as usize,
+            Con::Upper(i) => 2 * self.m + i as usize,
+            Con::Lower(i) => 2 * self.m + self.n + i as usize,
+        }
+    }
+
+    #[inline(always)]
+    fn is_active(&self, c: Con) -> bool {
+        self.wk.flags[self.slot(c)] != T::ZERO
+    }
+
+    /// The next constraint to add: the previous solve's next one that is violated by more than
+    /// `tol`, else the most violated inactive one, if by more than `tol`.
+    #[inline(always)]
+    fn most_violated(
+        &self,
+        warm: &mut WarmCursor,
+        z: &[T],
+        rows: Rows<'_, T>,
+        b: Bounds<'_, T>,
+        tol: T,
+    ) -> Option<Con> {
+        let (n, m) = (self.n, self.m);
+        let valid = |c: Con| match c {
+            Con::Row(j) | Con::Slack(j) => (j as usize) < m && rows.takes_part(j as usize),
+            Con::Upper(i) | Con::Lower(i) => (i as usize) < n,
+        };
+        let wk = &self.wk;
+        while warm.next < warm.prev.n {
+            let c = warm.prev.ids[warm.next];
+            warm.next += 1;
+            if valid(c)
+                && !self.is_active(c)
+                && violation(c, z, wk.gx, wk.xs, rows, b.lb, b.ub) > tol
+            {
+                return Some(c);
+            }
+        }
+        let mut best = (T::ZERO, None::<Con>);
+        for j in 0..m {
+            if !rows.takes_part(j) {
                 continue;
             }
             let v = rows.c[j] + wk.gx[j] - wk.xs[j];
-            if v > best.0 && !is_active(Con::Row(j as u32), wk.flags) {
+            if v > best.0 && !self.is_active(Con::Row(j as u32)) {
                 best = (v, Some(Con::Row(j as u32)));
             }
             let v = -wk.xs[j];
-            if v > best.0 && !is_active(Con::Slack(j as u32), wk.flags) {
+            if v > best.0 && !self.is_active(Con::Slack(j as u32)) {
                 best = (v, Some(Con::Slack(j as u32)));
             }
         }
         for i in 0..n {
-            if warm_p.is_some() {
-                break;
-            }
-            let v = z[i] - ub[i];
-            if v > best.0 && !is_active(Con::Upper(i as u32), wk.flags) {
+            let v = z[i] - b.ub[i];
+            if v > best.0 && !self.is_active(Con::Upper(i as u32)) {
                 best = (v, Some(Con::Upper(i as u32)));
             }
-            let v = lb[i] - z[i];
-            if v > best.0 && !is_active(Con::Lower(i as u32), wk.flags) {
+            let v = b.lb[i] - z[i];
+            if v > best.0 && !self.is_active(Con::Lower(i as u32)) {
                 best = (v, Some(Con::Lower(i as u32)));
             }
         }
-        let p = match best.1 {
-            Some(p) if best.0 > tol => p,
-            _ => break,
-        };
-        // v = H^{-1} n_p (input part vz, slack part vs, sparse: one entry at most).
+        match best.1 {
+            Some(p) if best.0 > tol => Some(p),
+            _ => None,
+        }
+    }
+
+    /// `v = H^{-1} n_p` (input part `wk.vz`, slack part `wk.vs`: one entry at most) and
+    /// `wk.gv = G vz`.
+    #[inline(always)]
+    fn direction<K: KktSystem<T>>(&mut self, sys: &mut K, p: Con, rows: Rows<'_, T>) {
+        let wk = &mut self.wk;
         wk.vs.iter_mut().for_each(|x| *x = T::ZERO);
         wk.vz.iter_mut().for_each(|x| *x = T::ZERO);
         match p {
@@ -396,166 +501,201 @@ pub fn solve_soft_active_set<T: Real, K: KktSystem<T>>(
         } else {
             sys.rows_of_last_solve(wk.vz, wk.gv);
         }
-        let mut up = T::ZERO;
-        loop {
-            steps += 1;
-            if steps > MAX_STEPS {
-                return Err(ActiveSetError::MaxSteps);
+    }
+
+    /// One step towards satisfying `p`: raising its multiplier `up` by `t` moves the primal
+    /// point by `-t d` (`d = v - W r`, `r = S^{-1} N' v`) and the active multipliers by `-t r`;
+    /// `t` is the shorter of p's full step and the first active multiplier's reaching zero.
+    #[inline(always)]
+    fn step(
+        &mut self,
+        p: Con,
+        z: &mut [T],
+        rows: Rows<'_, T>,
+        b: Bounds<'_, T>,
+        up: &mut T,
+    ) -> Result<Step, ActiveSetError> {
+        let (n, m, q) = (self.n, self.m, self.q);
+        let act = &self.act;
+        let wk = &mut self.wk;
+        // r = S^{-1} N' v.
+        let mut nv_ = [T::ZERO; MAX_ACTIVE];
+        for a in 0..q {
+            nv_[a] = dot_con(act[a], wk.vz, wk.gv, wk.vs);
+        }
+        let mut r = nv_;
+        chol_solve(q, wk.l, &mut r);
+        // Primal direction d = v - W r.
+        wk.dz.copy_from_slice(&wk.vz[..n]);
+        wk.ds.copy_from_slice(&wk.vs[..m]);
+        for a in 0..q {
+            let ra = r[a];
+            if ra == T::ZERO {
+                continue;
             }
-            // r = S^{-1} N' v.
-            let mut nv_ = [T::ZERO; MAX_ACTIVE];
-            for a in 0..q {
-                nv_[a] = dot_con(act[a], wk.vz, wk.gv, wk.vs);
+            let col = &wk.w[a * n..(a + 1) * n];
+            for i in 0..n {
+                wk.dz[i] -= ra * col[i];
             }
-            let mut r = nv_;
-            chol_solve(q, wk.l, &mut r);
-            // Primal direction d = v - W r.
-            wk.dz.copy_from_slice(&wk.vz[..n]);
-            wk.ds.copy_from_slice(&wk.vs[..m]);
+            match act[a] {
+                Con::Row(j) | Con::Slack(j) => {
+                    let j = j as usize;
+                    wk.ds[j] += ra / rows.l2[j];
+                }
+                _ => {}
+            }
+        }
+        // n_p' d = n_p' v - (N' v)' r (H^{-1} symmetric), and the violation of p now.
+        let mut np_d = dot_con(p, wk.vz, wk.gv, wk.vs);
+        for a in 0..q {
+            np_d -= nv_[a] * r[a];
+        }
+        let viol = violation(p, z, wk.gx, wk.xs, rows, b.lb, b.ub);
+        // Partial step: the first active multiplier to reach zero.
+        let mut t1 = T::INFINITY;
+        let mut k = usize::MAX;
+        for a in 0..q {
+            if r[a] > T::ZERO {
+                let t = wk.u[a] / r[a];
+                if t < t1 {
+                    t1 = t;
+                    k = a;
+                }
+            }
+        }
+        let full = np_d > T::EPSILON * T::of(100.0);
+        let t2 = if full { viol / np_d } else { T::INFINITY };
+        let t = t1.min(t2);
+        if !t.is_finite() {
+            return Err(ActiveSetError::Degenerate);
+        }
+        // p's violation falls by t n_p' d.
+        if full {
+            for i in 0..n {
+                z[i] -= t * wk.dz[i];
+            }
+            for j in 0..m {
+                wk.xs[j] -= t * wk.ds[j];
+            }
+            // G z follows by linearity: G d = G v - sum_a r_a G W_a.
+            for j in 0..m {
+                wk.e[j] = wk.gv[j];
+            }
             for a in 0..q {
-                let ra = r[a];
-                if ra == T::ZERO {
+                if r[a] == T::ZERO || matches!(act[a], Con::Slack(_)) {
                     continue;
                 }
-                let col = &wk.w[a * n..(a + 1) * n];
-                for i in 0..n {
-                    wk.dz[i] -= ra * col[i];
-                }
-                match act[a] {
-                    Con::Row(j) | Con::Slack(j) => {
-                        let j = j as usize;
-                        wk.ds[j] += ra / rows.l2[j];
-                    }
-                    _ => {}
+                let col = &wk.gw[a * m..(a + 1) * m];
+                for j in 0..m {
+                    wk.e[j] -= r[a] * col[j];
                 }
             }
-            // n_p' d = n_p' v - (N' v)' r (H^{-1} symmetric), and the violation of p now.
-            let mut np_d = dot_con(p, wk.vz, wk.gv, wk.vs);
-            for a in 0..q {
-                np_d -= nv_[a] * r[a];
+            for j in 0..m {
+                wk.gx[j] -= t * wk.e[j];
             }
-            let viol = violation(p, z, wk.gx, wk.xs, rows, lb, ub);
-            // Partial step: the first active multiplier to reach zero.
-            let mut t1 = T::INFINITY;
-            let mut k = usize::MAX;
-            for a in 0..q {
-                if r[a] > T::ZERO {
-                    let t = wk.u[a] / r[a];
-                    if t < t1 {
-                        t1 = t;
-                        k = a;
-                    }
-                }
+        }
+        for a in 0..q {
+            wk.u[a] -= t * r[a];
+        }
+        *up += t;
+        Ok(if t2 <= t1 { Step::Add } else { Step::Remove(k) })
+    }
+
+    /// `p` joins the active set with multiplier `up`: a row and a column of `S`, one more row
+    /// of its factor (O(q^2)).
+    #[inline(always)]
+    fn add(&mut self, p: Con, up: T) -> Result<(), ActiveSetError> {
+        let (n, m, q) = (self.n, self.m, self.q);
+        if q == MAX_ACTIVE {
+            return Err(ActiveSetError::TooManyActive);
+        }
+        let slot = self.slot(p);
+        let wk = &mut self.wk;
+        for a in 0..q {
+            let v = dot_con(self.act[a], wk.vz, wk.gv, wk.vs);
+            wk.s[q * MAX_ACTIVE + a] = v;
+            wk.s[a * MAX_ACTIVE + q] = v;
+        }
+        wk.s[q * MAX_ACTIVE + q] = dot_con(p, wk.vz, wk.gv, wk.vs);
+        self.act[q] = p;
+        wk.flags[slot] = T::ONE;
+        wk.u[q] = up;
+        wk.w[q * n..(q + 1) * n].copy_from_slice(&wk.vz[..n]);
+        wk.gw[q * m..(q + 1) * m].copy_from_slice(&wk.gv[..m]);
+        self.q += 1;
+        if !chol_append(self.q, wk.s, wk.l) {
+            return Err(ActiveSetError::Degenerate);
+        }
+        Ok(())
+    }
+
+    /// Active constraint `k` leaves: the later ones shift down, and the factor is recomputed
+    /// from row `k` on (the rows before it are unchanged).
+    #[inline(always)]
+    fn remove(&mut self, k: usize) -> Result<(), ActiveSetError> {
+        let (n, m, q) = (self.n, self.m, self.q);
+        let slot = self.slot(self.act[k]);
+        let wk = &mut self.wk;
+        wk.flags[slot] = T::ZERO;
+        for a in k..q - 1 {
+            self.act[a] = self.act[a + 1];
+            wk.u[a] = wk.u[a + 1];
+            wk.w.copy_within((a + 1) * n..(a + 2) * n, a * n);
+            wk.gw.copy_within((a + 1) * m..(a + 2) * m, a * m);
+            for b in 0..q {
+                wk.s[a * MAX_ACTIVE + b] = wk.s[(a + 1) * MAX_ACTIVE + b];
             }
-            let full = np_d > T::EPSILON * T::of(100.0);
-            let t2 = if full { viol / np_d } else { T::INFINITY };
-            let t = t1.min(t2);
-            if !t.is_finite() {
+        }
+        for a in 0..q - 1 {
+            for b in k..q - 1 {
+                wk.s[a * MAX_ACTIVE + b] = wk.s[a * MAX_ACTIVE + b + 1];
+            }
+        }
+        self.q -= 1;
+        for r in k + 1..=self.q {
+            if !chol_append(r, wk.s, wk.l) {
                 return Err(ActiveSetError::Degenerate);
             }
-            // Raising p's multiplier by t moves the primal point by -t d (and the active
-            // multipliers by -t r): p's violation falls by t n_p' d.
-            if full {
-                for i in 0..n {
-                    z[i] -= t * wk.dz[i];
-                }
-                for j in 0..m {
-                    wk.xs[j] -= t * wk.ds[j];
-                }
-                // G z follows by linearity: G d = G v - sum_a r_a G W_a.
-                for j in 0..m {
-                    wk.e[j] = wk.gv[j];
-                }
-                for a in 0..q {
-                    if r[a] == T::ZERO || matches!(act[a], Con::Slack(_)) {
-                        continue;
-                    }
-                    let col = &wk.gw[a * m..(a + 1) * m];
-                    for j in 0..m {
-                        wk.e[j] -= r[a] * col[j];
-                    }
-                }
-                for j in 0..m {
-                    wk.gx[j] -= t * wk.e[j];
-                }
-            }
-            for a in 0..q {
-                wk.u[a] -= t * r[a];
-            }
-            up += t;
-            if t2 <= t1 {
-                // Add p.
-                if q == MAX_ACTIVE {
-                    return Err(ActiveSetError::TooManyActive);
-                }
-                for a in 0..q {
-                    let v = dot_con(act[a], wk.vz, wk.gv, wk.vs);
-                    wk.s[q * MAX_ACTIVE + a] = v;
-                    wk.s[a * MAX_ACTIVE + q] = v;
-                }
-                wk.s[q * MAX_ACTIVE + q] = dot_con(p, wk.vz, wk.gv, wk.vs);
-                act[q] = p;
-                wk.flags[slot(p)] = T::ONE;
-                wk.u[q] = up;
-                wk.w[q * n..(q + 1) * n].copy_from_slice(&wk.vz[..n]);
-                wk.gw[q * m..(q + 1) * m].copy_from_slice(&wk.gv[..m]);
-                q += 1;
-                // Append the new row of the Cholesky factor (O(q^2)).
-                if !chol_append(q, wk.s, wk.l) {
-                    return Err(ActiveSetError::Degenerate);
-                }
-                break;
-            }
-            // Drop k: shift the later ones down.
-            wk.flags[slot(act[k])] = T::ZERO;
-            for a in k..q - 1 {
-                act[a] = act[a + 1];
-                wk.u[a] = wk.u[a + 1];
-                wk.w.copy_within((a + 1) * n..(a + 2) * n, a * n);
-                wk.gw.copy_within((a + 1) * m..(a + 2) * m, a * m);
-                for b in 0..q {
-                    wk.s[a * MAX_ACTIVE + b] = wk.s[(a + 1) * MAX_ACTIVE + b];
-                }
-            }
-            for a in 0..q - 1 {
-                for b in k..q - 1 {
-                    wk.s[a * MAX_ACTIVE + b] = wk.s[a * MAX_ACTIVE + b + 1];
-                }
-            }
-            q -= 1;
-            // Rows before k of the factor are unchanged: recompute from k on.
-            for r in k + 1..=q {
-                if !chol_append(r, wk.s, wk.l) {
-                    return Err(ActiveSetError::Degenerate);
-                }
+        }
+        Ok(())
+    }
+
+    /// The soft slacks into `sig`, the row and bound constraints kept for the next solve, and
+    /// the report; non-finite numbers are an error.
+    #[inline(always)]
+    fn finish(
+        &self,
+        warm: &mut WarmSet,
+        rows: Rows<'_, T>,
+        z: &[T],
+        sig: &mut [T],
+        steps: usize,
+    ) -> Result<ActiveSetInfo<T>, ActiveSetError> {
+        warm.n = 0;
+        for &c in &self.act[..self.q] {
+            if !matches!(c, Con::Slack(_)) {
+                warm.ids[warm.n] = c;
+                warm.n += 1;
             }
         }
-    }
-    // Keep the row and bound constraints for the next solve.
-    warm.n = 0;
-    for &c in &act[..q] {
-        if !matches!(c, Con::Slack(_)) {
-            warm.ids[warm.n] = c;
-            warm.n += 1;
+        let mut slack_max = T::ZERO;
+        for j in 0..self.m {
+            sig[j] = if rows.takes_part(j) {
+                self.wk.xs[j].max(T::ZERO)
+            } else {
+                T::ZERO
+            };
+            slack_max = slack_max.max(sig[j]);
         }
+        if z[..self.n].iter().any(|v| !v.is_finite()) || !slack_max.is_finite() {
+            return Err(ActiveSetError::NonFinite);
+        }
+        Ok(ActiveSetInfo {
+            steps,
+            active: self.q,
+            slack_max,
+        })
     }
-    let mut slack_max = T::ZERO;
-    for j in 0..m {
-        sig[j] = if on(j) {
-            wk.xs[j].max(T::ZERO)
-        } else {
-            T::ZERO
-        };
-        slack_max = slack_max.max(sig[j]);
-    }
-    if z[..n].iter().any(|v| !v.is_finite()) || !slack_max.is_finite() {
-        return Err(ActiveSetError::NonFinite);
-    }
-    Ok(ActiveSetInfo {
-        steps,
-        active: q,
-        slack_max,
-    })
 }
 
 /// `n_c' y` for `y = (yz, ys)` with `gy = G yz`.
