@@ -504,8 +504,8 @@ impl<'a, T: Real> State<'a, T> {
     }
 
     /// One step towards satisfying `p`: raising its multiplier `up` by `t` moves the primal
-    /// point by `-t d` (`d = v - W r`, `r = S^{-1} N' v`) and the active multipliers by `-t r`;
-    /// `t` is the shorter of p's full step and the first active multiplier's reaching zero.
+    /// point by `-t d` and the active multipliers by `-t r` (`Self::directions`); `t` is the
+    /// shorter of p's full step and the first active multiplier's reaching zero.
     #[inline(always)]
     fn step(
         &mut self,
@@ -515,36 +515,9 @@ impl<'a, T: Real> State<'a, T> {
         b: Bounds<'_, T>,
         up: &mut T,
     ) -> Result<Step, ActiveSetError> {
-        let (n, m, q) = (self.n, self.m, self.q);
-        let act = &self.act;
-        let wk = &mut self.wk;
-        // r = S^{-1} N' v.
-        let mut nv_ = [T::ZERO; MAX_ACTIVE];
-        for a in 0..q {
-            nv_[a] = dot_con(act[a], wk.vz, wk.gv, wk.vs);
-        }
-        let mut r = nv_;
-        chol_solve(q, wk.l, &mut r);
-        // Primal direction d = v - W r.
-        wk.dz.copy_from_slice(&wk.vz[..n]);
-        wk.ds.copy_from_slice(&wk.vs[..m]);
-        for a in 0..q {
-            let ra = r[a];
-            if ra == T::ZERO {
-                continue;
-            }
-            let col = &wk.w[a * n..(a + 1) * n];
-            for i in 0..n {
-                wk.dz[i] -= ra * col[i];
-            }
-            match act[a] {
-                Con::Row(j) | Con::Slack(j) => {
-                    let j = j as usize;
-                    wk.ds[j] += ra / rows.l2[j];
-                }
-                _ => {}
-            }
-        }
+        let q = self.q;
+        let (nv_, r) = self.directions(rows);
+        let wk = &self.wk;
         // n_p' d = n_p' v - (N' v)' r (H^{-1} symmetric), and the violation of p now.
         let mut np_d = dot_con(p, wk.vz, wk.gv, wk.vs);
         for a in 0..q {
@@ -571,34 +544,79 @@ impl<'a, T: Real> State<'a, T> {
         }
         // p's violation falls by t n_p' d.
         if full {
-            for i in 0..n {
-                z[i] -= t * wk.dz[i];
-            }
-            for j in 0..m {
-                wk.xs[j] -= t * wk.ds[j];
-            }
-            // G z follows by linearity: G d = G v - sum_a r_a G W_a.
-            for j in 0..m {
-                wk.e[j] = wk.gv[j];
-            }
-            for a in 0..q {
-                if r[a] == T::ZERO || matches!(act[a], Con::Slack(_)) {
-                    continue;
-                }
-                let col = &wk.gw[a * m..(a + 1) * m];
-                for j in 0..m {
-                    wk.e[j] -= r[a] * col[j];
-                }
-            }
-            for j in 0..m {
-                wk.gx[j] -= t * wk.e[j];
-            }
+            self.move_primal(z, t, &r);
         }
+        let wk = &mut self.wk;
         for a in 0..q {
             wk.u[a] -= t * r[a];
         }
         *up += t;
         Ok(if t2 <= t1 { Step::Add } else { Step::Remove(k) })
+    }
+
+    /// `N' v` and `r = S^{-1} N' v` (returned), and the primal direction `d = v - W r` (input
+    /// part `wk.dz`, slack part `wk.ds`).
+    #[inline(always)]
+    fn directions(&mut self, rows: Rows<'_, T>) -> ([T; MAX_ACTIVE], [T; MAX_ACTIVE]) {
+        let (n, m, q) = (self.n, self.m, self.q);
+        let act = &self.act;
+        let wk = &mut self.wk;
+        let mut nv_ = [T::ZERO; MAX_ACTIVE];
+        for a in 0..q {
+            nv_[a] = dot_con(act[a], wk.vz, wk.gv, wk.vs);
+        }
+        let mut r = nv_;
+        chol_solve(q, wk.l, &mut r);
+        wk.dz.copy_from_slice(&wk.vz[..n]);
+        wk.ds.copy_from_slice(&wk.vs[..m]);
+        for a in 0..q {
+            let ra = r[a];
+            if ra == T::ZERO {
+                continue;
+            }
+            let col = &wk.w[a * n..(a + 1) * n];
+            for i in 0..n {
+                wk.dz[i] -= ra * col[i];
+            }
+            match act[a] {
+                Con::Row(j) | Con::Slack(j) => {
+                    let j = j as usize;
+                    wk.ds[j] += ra / rows.l2[j];
+                }
+                _ => {}
+            }
+        }
+        (nv_, r)
+    }
+
+    /// The primal point moves by `-t d`: `z`, the soft slacks, and `G z` by linearity
+    /// (`G d = G v - sum_a r_a G W_a`).
+    #[inline(always)]
+    fn move_primal(&mut self, z: &mut [T], t: T, r: &[T; MAX_ACTIVE]) {
+        let (n, m, q) = (self.n, self.m, self.q);
+        let act = &self.act;
+        let wk = &mut self.wk;
+        for i in 0..n {
+            z[i] -= t * wk.dz[i];
+        }
+        for j in 0..m {
+            wk.xs[j] -= t * wk.ds[j];
+        }
+        for j in 0..m {
+            wk.e[j] = wk.gv[j];
+        }
+        for a in 0..q {
+            if r[a] == T::ZERO || matches!(act[a], Con::Slack(_)) {
+                continue;
+            }
+            let col = &wk.gw[a * m..(a + 1) * m];
+            for j in 0..m {
+                wk.e[j] -= r[a] * col[j];
+            }
+        }
+        for j in 0..m {
+            wk.gx[j] -= t * wk.e[j];
+        }
     }
 
     /// `p` joins the active set with multiplier `up`: a row and a column of `S`, one more row
