@@ -2,6 +2,7 @@
 //! constraints deviates from a reference that runs through the obstacle, never touches it, and
 //! rejoins; without the constraints the same flight collides.
 
+use nanompc_ocp::qp::ActiveSetError;
 use nanompc_sim::campaign::{ControllerKind, ControllerSet, run_one_with, scenario};
 use nanompc_sim::obstacle_plant::ObstacleSource;
 use nanompc_sim::plant13::PlantConfig;
@@ -65,4 +66,48 @@ fn true_obstacles_give_at_least_the_margin() {
     let o = fly("pillar", ObstacleSource::Truth, true);
     let d = o.min_obstacle_dist_m.unwrap();
     assert!(d > 0.08 && d < 0.2, "{d}");
+}
+
+#[test]
+fn a_qp_the_active_set_refuses_is_logged_with_its_reason() {
+    // Keep-out rows without a quadratic slack weight: the dual active set refuses every QP
+    // with a row in it (not strictly convex in the slacks) and the interior point solves it.
+    // Each such step says so (StepStats, the log's qp_fallback column) and the summary
+    // counts them by reason.
+    let pc = PlantConfig::default();
+    let mut set = ControllerSet::realistic(pc.nominal_vehicle().unwrap());
+    set.obstacles = ObstacleSource::Truth;
+    let mut rows = set.obstacle_constraints.expect("the keep-out rows");
+    rows.l2 = 0.0;
+    set.obstacle_constraints = Some(rows);
+    let sc = scenario("pillar").unwrap();
+    let o = run_one_with(ControllerKind::Nmpc, &set, &sc, &pc, 1).unwrap();
+    let m = &o.summary.metrics;
+    let refused = o
+        .result
+        .rows
+        .iter()
+        .filter(|r| r.stats.qp_fallback == Some(ActiveSetError::NotStrictlyConvex))
+        .count();
+    assert!(refused > 10, "{refused} steps fell back");
+    assert!(
+        o.result.rows.iter().all(|r| r.stats.qp_fallback.is_none()
+            || r.stats.qp_fallback == Some(ActiveSetError::NotStrictlyConvex)),
+        "one reason only"
+    );
+    assert_eq!(
+        m.qp_fallback_counts.get("not_strictly_convex"),
+        Some(&refused)
+    );
+    assert_eq!(m.qp_fallback_counts.len(), 1);
+    assert_eq!(m.status_counts.values().sum::<usize>(), m.steps);
+    assert!(o.crash.is_none(), "{:?}", o.crash);
+    let mut log = Vec::new();
+    nanompc_sim::log::write_csv(&o.result, &mut log).unwrap();
+    let logged = String::from_utf8(log)
+        .unwrap()
+        .lines()
+        .filter(|l| l.ends_with(",not_strictly_convex"))
+        .count();
+    assert_eq!(logged, refused, "log rows with the reason");
 }
