@@ -38,6 +38,9 @@ class StepInfo:
     """Whether the path constraints shaped the step."""
     constraint_violation: float
     """How far the measured state violates the constraints (m for obstacles; 0 when inside)."""
+    qp_fallback: Optional[str]
+    """Why the dual active-set method gave up on the step's QP (``degenerate``, ...); None when
+    it did not."""
 
 class Controller:
     """The quadrotor NMPC (RTI, the rate model ``x = [p, q, v]``, ``u = [T, wx, wy, wz]``).

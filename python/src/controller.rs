@@ -51,6 +51,8 @@ pub struct StepInfo {
     pub constrained: bool,
     /// Largest violation of the path constraints by the measured state (0 without).
     pub constraint_violation: f64,
+    /// Why the dual active-set method gave up on the step's QP (`degenerate`, ...), or None.
+    pub qp_fallback: Option<&'static str>,
 }
 
 #[pymethods]
@@ -80,6 +82,7 @@ impl From<&StepStats> for StepInfo {
             slack_max: s.slack_max,
             constrained: s.constrained,
             constraint_violation: s.constraint_violation,
+            qp_fallback: s.qp_fallback.map(|e| e.as_str()),
         }
     }
 }
