@@ -13,7 +13,7 @@
 //! The caller expands the input steps into state steps (the forward sweep of the stage QP).
 
 use super::active_set::{ActiveSetError, Rows, WarmSet, solve_soft_active_set};
-use super::riccati::RiccatiKkt;
+use super::riccati::{RiccatiKkt, RiccatiWork};
 use crate::constraints::PathConstraints;
 use crate::integrator::Integrator;
 use crate::model::Model;
@@ -47,6 +47,9 @@ pub struct QpReport<T> {
     pub slack_max: T,
     /// Whether the unconstrained step violated a path constraint.
     pub constraints_active: bool,
+    /// Why the dual active-set method gave up on this QP (the interior point solved it), the
+    /// last reason over the rounds; `None` when it did not give up or did not run.
+    pub fallback: Option<ActiveSetError>,
 }
 
 /// The interior-point fallbacks of the dual active-set method: how many QPs it gave up on
@@ -60,13 +63,7 @@ pub struct Fallbacks {
 }
 
 /// The blocks of the Riccati factors.
-#[derive(Debug)]
-pub(crate) struct RiccatiParts<'a, T, const NX: usize, const NU: usize> {
-    pub(crate) y: &'a mut [[[T; NX]; NU]],
-    pub(crate) l: &'a mut [[[T; NU]; NU]],
-    pub(crate) v: &'a mut [[T; NU]],
-    pub(crate) dx: &'a mut [[T; NX]],
-}
+pub(crate) type RiccatiParts<'a, T, const NX: usize, const NU: usize> = RiccatiWork<'a, T, NX, NU>;
 
 /// Everything either KKT system of the stage QP is made of (borrowed from the solver's buffer).
 pub(crate) struct KktParts<'a, T, const NX: usize, const NU: usize> {
@@ -98,23 +95,19 @@ impl<T: Real, const NX: usize, const NU: usize> KktParts<'_, T, NX, NU> {
         if self.riccati {
             // Every per-stage block sliced to the horizon (equal lengths: no bounds checks).
             let n = self.a.len();
-            AnyKkt::Riccati(RiccatiKkt {
-                a: self.a,
-                b: &self.b[..n],
-                q: self.q,
-                s: self.s,
-                r: self.r,
-                q_n: self.q_n,
-                g: self.g,
+            let work = RiccatiWork {
                 y: &mut self.ric.y[..n],
                 l: &mut self.ric.l[..n],
                 v: &mut self.ric.v[..n],
                 dx: &mut self.ric.dx[..n + 1],
-                row_x: self.rx,
-                row_u: self.ru,
-                nc: self.nc,
-                row_on: on,
-            })
+            };
+            let (q, s, r, q_n) = (self.q, self.s, self.r, self.q_n);
+            let kkt = RiccatiKkt::new(self.a, &self.b[..n], q, s, r, q_n, work);
+            AnyKkt::Riccati(
+                kkt.with_gradient(self.g)
+                    .with_rows(self.rx, self.ru, self.nc)
+                    .with_row_mask(on),
+            )
         } else {
             let n = self.a.len();
             let mut k = DenseKkt::new(n * NU, self.hess, self.g, &mut *self.factor);
@@ -219,6 +212,7 @@ pub(crate) fn solve<T: Real, const NX: usize, const NU: usize>(
             kkt,
             slack_max: T::ZERO,
             constraints_active: false,
+            fallback: None,
         });
     }
     let mut g_max = T::ZERO;
@@ -232,6 +226,7 @@ pub(crate) fn solve<T: Real, const NX: usize, const NU: usize>(
         Method::InteriorPoint
     };
     let mut iterations = 0;
+    let mut fallback = None;
     for round in 0..ROUNDS {
         let mut outcome = None;
         if method == Method::ActiveSet {
@@ -247,6 +242,7 @@ pub(crate) fn solve<T: Real, const NX: usize, const NU: usize>(
                 Err(e) => {
                     mem.fallbacks.count += 1;
                     mem.fallbacks.last = Some(e);
+                    fallback = Some(e);
                     unconstrained_step(&mut p.kkt, g, w.z);
                 }
             }
@@ -280,6 +276,7 @@ pub(crate) fn solve<T: Real, const NX: usize, const NU: usize>(
             kkt,
             slack_max,
             constraints_active: rows_violated,
+            fallback,
         });
     }
     // The last round always returns.
@@ -613,6 +610,7 @@ mod tests {
         let fb = s.active_set_fallbacks();
         if cfg!(feature = "active-set") {
             assert_eq!(fb, Fallbacks::default(), "solved by the active set");
+            assert_eq!(info.active_set_fallback, None);
         }
         // An exact penalty without a quadratic term: the active set refuses, the interior point
         // solves, and the statistics say why.
@@ -629,6 +627,22 @@ mod tests {
         let fb = s.active_set_fallbacks();
         assert_eq!(fb.count, 1);
         assert_eq!(fb.last, Some(ActiveSetError::NotStrictlyConvex));
+        // The step's own report carries the reason too.
+        assert_eq!(
+            info.active_set_fallback,
+            Some(ActiveSetError::NotStrictlyConvex)
+        );
+        // The next step without a fallback reports none, while the count stays.
+        let mut s2 = RtiSolver::builder(Di, ocp(1e3)).build_owned().unwrap();
+        assert_eq!(step(&mut s2).active_set_fallback, None);
+        // A full SQP solve reports the reason of its QPs as well.
+        s.initialize(&[0.0, 0.0], &[0.0]);
+        let info = s.solve(&[0.0, 0.0]).unwrap();
+        assert_eq!(
+            info.active_set_fallback,
+            Some(ActiveSetError::NotStrictlyConvex)
+        );
+        assert!(s.active_set_fallbacks().count > 1);
         // The limit holds along the predicted trajectory (to the QP tolerance).
         for k in 0..=10 {
             assert!(s.state(k).unwrap()[1] < 0.5 + 1e-6, "stage {k}");
