@@ -141,7 +141,7 @@ def _dataframe(log: Dict[str, np.ndarray]):
 class SimResult:
     """A finished ``sim``: the summary (the CLI's ``--json`` object) and the log.
 
-    ``log`` maps each column of log.csv (docs/outputs.md) to a numpy array; ``df`` is the same as
+    ``log`` maps each column of log.csv (README.md, "sim") to a numpy array; ``df`` is the same as
     a pandas DataFrame when pandas is installed, else None. ``pos``, ``quat``, ``vel``, ``u`` and
     ``pos_ref`` stack the columns into (steps, 3/4) arrays.
     """

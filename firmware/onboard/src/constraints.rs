@@ -40,7 +40,7 @@ pub const RADIUS_M: (f32, f32) = (0.01, 5.0);
 /// ([`OnboardConfig::constrained`]). With the engine's `f32` default of 1e-5 the row weights of
 /// the interior point's last iterations grow until the Riccati factorisation of its Newton
 /// matrix fails in `f32` (7 of the 100 steps of the pillar scenario end in
-/// `Error::Factorisation`); at 1e-4 every step solves, and the closest approach is the exact
+/// `Error::Qp(QpError::Factorisation)`); at 1e-4 every step solves, and the closest approach is the exact
 /// active-set solution's to 5e-5 m (`obstacle_loop`'s tests).
 pub const CONSTRAINED_QP_TOL: f32 = 1e-4;
 
