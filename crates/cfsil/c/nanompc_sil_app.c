@@ -267,10 +267,17 @@ int nsil_hlc_upload(uint8_t id, const struct poly4d *pieces, uint8_t n)
              : -2;
 }
 
-/* start_trajectory(id, time_scale, relative): the commander's return code. */
-int nsil_hlc_start(uint8_t id, float time_scale, int relative)
+/* start_trajectory(id, time_scale, relative, reversed) (relative_yaw false): the commander's
+ * return code. */
+int nsil_hlc_start(uint8_t id, float time_scale, int relative, int reversed)
 {
-  return crtpCommanderHighLevelStartTrajectory(id, time_scale, relative != 0, false, false);
+  return crtpCommanderHighLevelStartTrajectory(id, time_scale, relative != 0, false,
+                                               reversed != 0);
+}
+
+int nsil_hlc_land(float height_m, float duration_s)
+{
+  return crtpCommanderHighLevelLand(height_m, duration_s);
 }
 
 int nsil_hlc_takeoff(float height_m, float duration_s)

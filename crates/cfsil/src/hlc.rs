@@ -156,8 +156,9 @@ pub(crate) struct HlcApi {
     set_time_us: unsafe extern "C" fn(u64),
     init: unsafe extern "C" fn(),
     upload: unsafe extern "C" fn(u8, *const Poly4d, u8) -> i32,
-    start: unsafe extern "C" fn(u8, f32, i32) -> i32,
+    start: unsafe extern "C" fn(u8, f32, i32, i32) -> i32,
     takeoff: unsafe extern "C" fn(f32, f32) -> i32,
+    land: unsafe extern "C" fn(f32, f32) -> i32,
     go_to: unsafe extern "C" fn(f32, f32, f32, f32, f32, i32) -> i32,
     setpoint: unsafe extern "C" fn(*mut Setpoint, *const State, u32) -> i32,
     poly4d_size: unsafe extern "C" fn() -> usize,
@@ -174,6 +175,7 @@ impl HlcApi {
             upload: symbol(lib, path, "nsil_hlc_upload")?,
             start: symbol(lib, path, "nsil_hlc_start")?,
             takeoff: symbol(lib, path, "nsil_hlc_takeoff")?,
+            land: symbol(lib, path, "nsil_hlc_land")?,
             go_to: symbol(lib, path, "nsil_hlc_go_to")?,
             setpoint: symbol(lib, path, "nsil_hlc_setpoint")?,
             poly4d_size: symbol(lib, path, "nsil_poly4d_size")?,
@@ -257,11 +259,24 @@ impl Firmware {
         check("the upload", r)
     }
 
-    /// `start_trajectory(id, time_scale, relative)`, at the firmware's current time.
-    pub fn hlc_start(&mut self, id: u8, time_scale: f32, relative: bool) -> Result<(), Refused> {
+    /// `start_trajectory(id, time_scale, relative, reversed)`, at the firmware's current time.
+    pub fn hlc_start(
+        &mut self,
+        id: u8,
+        time_scale: f32,
+        relative: bool,
+        reversed: bool,
+    ) -> Result<(), Refused> {
         // SAFETY: plain values.
-        let r = unsafe { (self.hlc.start)(id, time_scale, i32::from(relative)) };
+        let r =
+            unsafe { (self.hlc.start)(id, time_scale, i32::from(relative), i32::from(reversed)) };
         check("start_trajectory", r)
+    }
+
+    /// `land(height, duration)`.
+    pub fn hlc_land(&mut self, height_m: f32, duration_s: f32) -> Result<(), Refused> {
+        // SAFETY: plain values.
+        check("land", unsafe { (self.hlc.land)(height_m, duration_s) })
     }
 
     /// `takeoff(height, duration)`.

@@ -97,7 +97,8 @@ pub fn upload_reference(
     fw.hlc_init();
     fw.set_time_us(0);
     fw.hlc_upload(TRAJECTORY_ID, &pieces).map_err(refused)?;
-    fw.hlc_start(TRAJECTORY_ID, 1.0, false).map_err(refused)
+    fw.hlc_start(TRAJECTORY_ID, 1.0, false, false)
+        .map_err(refused)
 }
 
 /// Whether this process has flown the out-of-tree controller (its statics keep their state).

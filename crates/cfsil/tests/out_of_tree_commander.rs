@@ -1,7 +1,8 @@
 //! With a checkout (`CRAZYFLIE_FIRMWARE`): the out-of-tree controller on the firmware's own
 //! high-level commander, as a cflib script drives it: `takeoff` and `go_to` (planned inside the
 //! commander, so the horizon is the setpoint's), then an uploaded trajectory (the horizon from
-//! its pieces). The vehicle follows the setpoints exactly (no plant): this checks which horizon
+//! its pieces), started again with a time scale and reversed (the horizon still from its
+//! pieces). The vehicle follows the setpoints exactly (no plant): this checks which horizon
 //! each command gets and that the controller flies them all, not how well. One test: the
 //! controller's statics are process-wide.
 
@@ -76,7 +77,7 @@ fn takeoff_go_to_and_an_uploaded_trajectory_from_the_high_level_commander() {
     // The reference helix (radius 1 m about the origin, from (1, 0, 1) m) uploaded and started.
     let pieces = hlc::pieces_of(&nanompc_traj::Helix::REFERENCE, 12.0, hlc::MAX_PIECES);
     fw.hlc_upload(1, &pieces).unwrap();
-    fw.hlc_start(1, 1.0, false).unwrap();
+    fw.hlc_start(1, 1.0, false, false).unwrap();
     let (traj, steps) = run(&mut fw, &mut sp, &mut st, 5000, 15000);
     // Located from its first moving setpoint on: all steps but the first.
     assert!(
@@ -90,4 +91,22 @@ fn takeoff_go_to_and_an_uploaded_trajectory_from_the_high_level_commander() {
     let d = l.decision_counts();
     assert_eq!((d[0], d[2], d[3]), (0, 0, 1), "{d:?}");
     assert_eq!(d[1], 14_999, "every other tick flown by the NMPC");
+
+    // The same pieces started again where the helix ended (relative), 1.5 times slower: the
+    // planner stretches their time, and the horizon still comes from them (the tracker finds
+    // the rate from the setpoints).
+    let (_, _) = run(&mut fw, &mut sp, &mut st, 15000, 17500);
+    fw.hlc_start(1, 1.5, true, false).unwrap();
+    let (traj, steps) = run(&mut fw, &mut sp, &mut st, 17500, 23500);
+    assert!(traj >= steps - 1, "time scale 1.5: {traj} of {steps} steps");
+    // Then reversed from there, 0.8 times the time (faster): from the last piece backwards.
+    fw.hlc_start(1, 0.8, true, true).unwrap();
+    let (traj, steps) = run(&mut fw, &mut sp, &mut st, 23500, 29500);
+    assert!(
+        traj >= steps - 1,
+        "reversed, time scale 0.8: {traj} of {steps} steps"
+    );
+    assert_eq!(l.failures.load(Ordering::Relaxed), 0);
+    let d = l.decision_counts();
+    assert_eq!((d[0], d[2], d[3]), (0, 0, 1), "{d:?}");
 }

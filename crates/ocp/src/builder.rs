@@ -52,6 +52,7 @@ use crate::rti::{RtiSolver, SolverSettings};
 use crate::status::Error;
 use crate::workspace::Dims;
 use crate::workspace::Layout;
+use core::mem::MaybeUninit;
 
 /// Everything a solver is built from except its buffer (see [`RtiSolver::builder`]).
 #[derive(Clone, Copy, Debug)]
@@ -202,6 +203,17 @@ where
         RtiSolver::from_parts(self.parts, buf)
     }
 
+    /// [`Self::build`], the solver written directly into `slot` (a `static` on a
+    /// microcontroller) instead of returned: it is not moved through the caller's stack
+    /// frames. On an error `slot` stays uninitialised.
+    pub fn build_in<B: AsMut<[T]> + AsRef<[T]>>(
+        self,
+        slot: &mut MaybeUninit<RtiSolver<T, M, I, B, NX, NU, C>>,
+        buf: B,
+    ) -> Result<&mut RtiSolver<T, M, I, B, NX, NU, C>, Error> {
+        RtiSolver::from_parts_in(self.parts, slot, buf)
+    }
+
     /// The solver over a buffer of its own on the heap, of exactly [`Self::buffer_len`] numbers.
     #[cfg(feature = "alloc")]
     pub fn build_owned(self) -> Result<RtiSolver<T, M, I, alloc::vec::Vec<T>, NX, NU, C>, Error> {
@@ -255,7 +267,19 @@ where
     C: PathConstraints<T, NX, NU>,
 {
     /// Builds the solver from the builder's parts (checked there: see [`RtiBuilder::build`]).
-    pub(crate) fn from_parts(parts: Parts<T, M, I, C, NX, NU>, mut buf: B) -> Result<Self, Error> {
+    pub(crate) fn from_parts(parts: Parts<T, M, I, C, NX, NU>, buf: B) -> Result<Self, Error> {
+        let mut slot = MaybeUninit::uninit();
+        Self::from_parts_in(parts, &mut slot, buf)?;
+        // SAFETY: from_parts_in returned Ok: it initialised the slot.
+        Ok(unsafe { slot.assume_init() })
+    }
+
+    /// [`Self::from_parts`] written into `slot`.
+    pub(crate) fn from_parts_in(
+        parts: Parts<T, M, I, C, NX, NU>,
+        slot: &mut MaybeUninit<Self>,
+        mut buf: B,
+    ) -> Result<&mut Self, Error> {
         let Parts {
             model,
             param,
@@ -305,7 +329,7 @@ where
         scale_stage_weights(&ocp.cost, dt, &mut q_dt, &mut s_dt, &mut r_dt);
         buf.as_mut().iter_mut().for_each(|v| *v = T::ZERO);
         let u_safe = model.safe_input(&param);
-        let mut s = Self {
+        let s = slot.write(Self {
             constraints,
             dims,
             layout,
@@ -326,7 +350,7 @@ where
             prepared: false,
             fresh_solution: false,
             u0: u_safe,
-        };
+        });
         s.initialize(&[T::ZERO; NX], &u_safe);
         Ok(s)
     }

@@ -16,7 +16,6 @@ use crate::{BUFFER_LEN, CONFIG};
 use core::cell::UnsafeCell;
 use core::mem::MaybeUninit;
 use core::sync::atomic::{AtomicU8, Ordering};
-use nanompc_onboard::OnboardNmpc;
 
 /// `nmpc_log_t nmpc_log`: the log variables (the log group `nmpc` points at its fields).
 #[unsafe(no_mangle)]
@@ -309,11 +308,11 @@ pub extern "C" fn nmpc_task_init() -> i32 {
     }
     // SAFETY: TASK_STATE went 0 -> 1 here, once: nobody else holds the buffer or the slot.
     let buf: &'static mut [f32] = unsafe { &mut *BUFFER.0.get() };
-    match OnboardNmpc::new(&CONFIG, buf) {
-        Ok(c) => {
-            let task = Task::new(c).with_trajectory_memory(firmware::read_trajectory);
-            // SAFETY: as above.
-            unsafe { (*TASK.0.get()).write(task) };
+    // SAFETY: as above.
+    let slot = unsafe { &mut *TASK.0.get() };
+    // Built in place: the controller never passes through this frame.
+    match Task::new_in(slot, &CONFIG, buf, firmware::read_trajectory) {
+        Ok(_) => {
             TASK_STATE.store(2, Ordering::Release);
             status::OK
         }

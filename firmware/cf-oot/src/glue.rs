@@ -20,9 +20,12 @@ use crate::log_vars::LogVars;
 use crate::params::{PARAM_WORDS, Params, Refused};
 use crate::trajmem::{MemReader, ReadFn, Tracker};
 use crate::types::{Setpoint, State, mode};
+use core::mem::MaybeUninit;
+use core::ptr::addr_of_mut;
 use core::sync::atomic::{AtomicBool, AtomicU32, Ordering};
-use nanompc_onboard::OnboardNmpc;
+use nanompc_ocp::Error;
 use nanompc_onboard::reference::Extrapolated;
+use nanompc_onboard::{OnboardConfig, OnboardNmpc};
 
 /// Status codes of the C API (`NMPC_*` in nanompc_cf.h).
 pub mod status {
@@ -415,6 +418,36 @@ impl<B: AsMut<[f32]> + AsRef<[f32]>> Task<B> {
             read_trajectory: no_trajectory,
             log_traj: false,
             stats: Stats::default(),
+        }
+    }
+
+    /// [`Task::new`] of a controller built for `cfg` over `buf`, with the trajectory memory
+    /// `read`, built directly in `slot` (the firmware's `static`): the controller is not moved
+    /// through the caller's stack (`nmpc_task_init`'s frame was three copies of it). On an
+    /// error `slot` stays uninitialised.
+    pub fn new_in<'s>(
+        slot: &'s mut MaybeUninit<Self>,
+        cfg: &OnboardConfig,
+        buf: B,
+        read: ReadFn,
+    ) -> Result<&'s mut Self, Error> {
+        let p = slot.as_mut_ptr();
+        // SAFETY: `p` points to `slot`, valid for writes, and `MaybeUninit<T>` has `T`'s
+        // layout; the controller is initialised by `new_in` (or the error returned before any
+        // other field is written), then every other field is written once.
+        unsafe {
+            let ctrl = &mut *addr_of_mut!((*p).ctrl).cast::<MaybeUninit<OnboardNmpc<B>>>();
+            OnboardNmpc::new_in(ctrl, cfg, buf)?;
+            addr_of_mut!((*p).engaged).write(false);
+            addr_of_mut!((*p).has_good).write(false);
+            addr_of_mut!((*p).good_stamp).write(0);
+            addr_of_mut!((*p).params_seq).write(0);
+            addr_of_mut!((*p).last_stamp).write(None);
+            addr_of_mut!((*p).tracker).write(Tracker::default());
+            addr_of_mut!((*p).read_trajectory).write(read);
+            addr_of_mut!((*p).log_traj).write(false);
+            addr_of_mut!((*p).stats).write(Stats::default());
+            Ok(slot.assume_init_mut())
         }
     }
 

@@ -7,6 +7,8 @@
 
 use crate::config::OnboardConfig;
 use crate::reference::{Reference, yaw_quaternion};
+use core::mem::MaybeUninit;
+use core::ptr::addr_of_mut;
 use nanompc_ocp::ocp::validate_input_bounds;
 use nanompc_ocp::{Error, QpMethod, RtiSolver, SolveInfo, SolverSettings, WarmStart};
 use nanompc_quad::mpc::{self, MpcSettings, MpcVehicle};
@@ -42,6 +44,30 @@ impl<B: AsMut<[f32]> + AsRef<[f32]>> OnboardNmpc<B> {
             rk_steps: cfg.rk_steps,
             initialized: false,
         })
+    }
+
+    /// [`Self::new`] built directly in `slot` (a `static` on a microcontroller), so that the
+    /// controller is not moved through the caller's stack frames (the engine's
+    /// `RtiBuilder::build_in`). On an error `slot` stays uninitialised.
+    pub fn new_in<'s>(
+        slot: &'s mut MaybeUninit<Self>,
+        cfg: &OnboardConfig,
+        buf: B,
+    ) -> Result<&'s mut Self, Error> {
+        let p = slot.as_mut_ptr();
+        // SAFETY: `p` points to `slot`, valid for writes, and `MaybeUninit<T>` has `T`'s layout;
+        // the solver is built into its field (or the error returned before anything else is
+        // written), then every other field is written once, so the value is initialised when
+        // `assume_init_mut` is called.
+        unsafe {
+            let solver = &mut *addr_of_mut!((*p).solver).cast::<MaybeUninit<RtiF32<B>>>();
+            mpc::builder(&cfg.vehicle(), &cfg.mpc_settings())?.build_in(solver, buf)?;
+            addr_of_mut!((*p).hover_n).write(cfg.hover_thrust_n());
+            addr_of_mut!((*p).dt_s).write(cfg.dt_s());
+            addr_of_mut!((*p).rk_steps).write(cfg.rk_steps);
+            addr_of_mut!((*p).initialized).write(false);
+            Ok(slot.assume_init_mut())
+        }
     }
 
     /// Changes the weights (`w_stage`, `w_terminal`), the input bounds (`thrust_min_n`,
@@ -255,6 +281,31 @@ mod tests {
         light.mass_kg = 0.027;
         let stale = fly(&mut build(&light), &new);
         assert!(stale.final_err_m > 0.03, "{stale:?}");
+    }
+
+    #[test]
+    fn built_in_place_flies_as_built_by_value() {
+        let cfg = retuned();
+        let mut slot = MaybeUninit::uninit();
+        let buf = vec![0.0; OnboardNmpc::<Vec<f32>>::buffer_len(cfg.horizon)];
+        let a = OnboardNmpc::new_in(&mut slot, &cfg, buf).unwrap();
+        assert!((a.hover_thrust_n() - 0.033 * 9.81).abs() < 1e-6);
+        let ra = fly(a, &cfg);
+        assert_eq!(ra, fly(&mut build(&cfg), &cfg));
+        assert_eq!(ra.failures, 0);
+        // SAFETY: new_in initialised the slot; dropped once.
+        unsafe { slot.assume_init_drop() };
+        // A bad configuration leaves the slot empty and says why.
+        let mut bad = cfg;
+        bad.mass_kg = -1.0;
+        let mut slot = MaybeUninit::uninit();
+        let buf = vec![0.0; OnboardNmpc::<Vec<f32>>::buffer_len(bad.horizon)];
+        assert!(OnboardNmpc::new_in(&mut slot, &bad, buf).is_err());
+        let short = vec![0.0; 10];
+        assert!(matches!(
+            OnboardNmpc::new_in(&mut slot, &cfg, short),
+            Err(Error::BufferTooSmall)
+        ));
     }
 
     #[test]
