@@ -126,7 +126,7 @@ impl From<nanompc_sim::plant13::PlantError> for FlightError {
 /// The runner's controller when the firmware's own controller flies: it commands nothing (the
 /// stabilizer ignores the runner's command) at the position controller's 100 Hz.
 #[derive(Clone, Copy, Debug)]
-struct Onboard;
+pub(crate) struct Onboard;
 
 impl Controller for Onboard {
     fn name(&self) -> &'static str {

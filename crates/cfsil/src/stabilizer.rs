@@ -53,6 +53,18 @@ pub enum Commander {
         /// The NMPC task's period, ms (the firmware's `NMPC_PERIOD_MS`).
         period_ms: u32,
     },
+    /// A user's script through the firmware's high-level commander ([`crate::script`]): its
+    /// commands issued at their times, the commander's setpoints flown by the firmware's
+    /// controller `kind`, or (`None`) by nanompc's out-of-tree controller as in
+    /// [`Commander::OutOfTree`] (selected by [`select_out_of_tree`] beforehand).
+    Script {
+        /// The firmware's controller, or `None` for the out-of-tree NMPC.
+        kind: Option<ControllerKind>,
+        /// The commands.
+        script: crate::script::Script,
+        /// The NMPC task's period, ms.
+        period_ms: u32,
+    },
 }
 
 /// Makes `fw` an out-of-tree build with nanompc's controller, booted and switched to it as a
@@ -115,6 +127,7 @@ impl std::fmt::Debug for Commander {
             Commander::HostRates => write!(f, "HostRates"),
             Commander::Onboard { kind, .. } => write!(f, "Onboard({kind:?})"),
             Commander::OutOfTree { period_ms, .. } => write!(f, "OutOfTree({period_ms} ms)"),
+            Commander::Script { kind, .. } => write!(f, "Script({kind:?})"),
         }
     }
 }
@@ -220,6 +233,9 @@ pub struct FirmwareStabilizer {
     /// The high-level commander's setpoint, held between its 100 Hz updates (the commander's
     /// setpoint queue).
     hl_setpoint: Setpoint,
+    /// A script's next command, and what the flight recorded ([`Commander::Script`]).
+    script_next: usize,
+    script_log: crate::script::ScriptLog,
 }
 
 impl FirmwareStabilizer {
@@ -235,11 +251,14 @@ impl FirmwareStabilizer {
         match &commander {
             Commander::HostRates => fw.controller_init(ControllerKind::Pid),
             Commander::Onboard { kind, .. } => fw.controller_init(*kind),
-            Commander::OutOfTree { .. } => {
+            Commander::OutOfTree { .. } | Commander::Script { kind: None, .. } => {
                 // The app task's start (appMain); the controller itself was selected by
                 // select_out_of_tree.
                 nanompc_cf::ffi::nmpc_task_init();
             }
+            Commander::Script {
+                kind: Some(kind), ..
+            } => fw.controller_init(*kind),
         }
         Self {
             fw,
@@ -254,6 +273,30 @@ impl FirmwareStabilizer {
             estimate: None,
             forces: [0.0; 4],
             hl_setpoint: Setpoint::default(),
+            script_next: 0,
+            script_log: crate::script::ScriptLog::default(),
+        }
+    }
+
+    /// What a script's flight recorded ([`Commander::Script`]; empty otherwise).
+    pub fn script_log(&self) -> &crate::script::ScriptLog {
+        &self.script_log
+    }
+
+    /// Issues the script's commands due at `t_s` (the firmware's clock already set).
+    fn issue_due(&mut self, t_s: f64) {
+        let Commander::Script { script, .. } = &self.commander else {
+            return;
+        };
+        while let Some((at, cmd)) = script.commands.get(self.script_next) {
+            if *at > t_s + 1e-9 {
+                break;
+            }
+            if let Err(e) = cmd.issue(&mut self.fw) {
+                self.script_log.refused.get_or_insert(e);
+            }
+            self.script_log.issued.push(t_s);
+            self.script_next += 1;
         }
     }
 
@@ -278,7 +321,7 @@ impl FirmwareStabilizer {
                 sp
             }
             // The high-level commander's last setpoint (FirmwareStabilizer::tick updates it).
-            Commander::OutOfTree { .. } => self.hl_setpoint,
+            Commander::OutOfTree { .. } | Commander::Script { .. } => self.hl_setpoint,
             Commander::Onboard { reference, .. } => {
                 let r = reference.sample(i.t_s);
                 let f = |a: [f64; 3]| a.map(|v| v as f32);
@@ -353,7 +396,8 @@ impl Stabilizer for FirmwareStabilizer {
             rates: i.gyro_deg_s.map(|w| f64::from(w).to_radians()),
         });
         // 4.-5. Setpoint and controller.
-        if matches!(self.commander, Commander::OutOfTree { .. }) {
+        let script = matches!(self.commander, Commander::Script { .. });
+        if script || matches!(self.commander, Commander::OutOfTree { .. }) {
             // stabilizer.c: the high-level commander's setpoint when it gives one, stamped as
             // commanderSetSetpoint stamps it.
             self.fw.set_time_us(i.tick * 1000);
@@ -361,7 +405,26 @@ impl Stabilizer for FirmwareStabilizer {
             if self.fw.hlc_setpoint(&mut hl, &self.state, now_ms) {
                 hl.timestamp = now_ms;
                 self.hl_setpoint = hl;
+                // A position setpoint (not the stop the commander gives once a landing ends).
+                if script && nanompc_cf::convert::is_position_setpoint(&hl) {
+                    let p = hl.position;
+                    self.script_log.samples.push(crate::script::Sample {
+                        t_s: i.t_s,
+                        setpoint_m: [p.x, p.y, p.z].map(f64::from),
+                        truth_m: i.truth.pos,
+                        traj: if matches!(self.commander, Commander::Script { kind: None, .. }) {
+                            nanompc_cf::ffi::nmpc_log
+                                .traj
+                                .load(std::sync::atomic::Ordering::Relaxed)
+                        } else {
+                            0
+                        },
+                    });
+                }
             }
+            // The script's commands due now: after the commander was told this tick's state
+            // (its takeoff and go-to plan from it), as its task takes them between ticks.
+            self.issue_due(i.t_s);
         }
         let sp = self.setpoint(i);
         let mut sensors = SensorData::default();
@@ -385,7 +448,17 @@ impl Stabilizer for FirmwareStabilizer {
                 self.fw
                     .controller(*kind, &mut self.control, &sp, &sensors, &state, now_ms)
             }
-            Commander::OutOfTree { period_ms, .. } => {
+            Commander::Script {
+                kind: Some(kind), ..
+            } => self
+                .fw
+                .controller(*kind, &mut self.control, &sp, &sensors, &state, now_ms),
+            Commander::OutOfTree { period_ms, .. }
+            | Commander::Script {
+                kind: None,
+                period_ms,
+                ..
+            } => {
                 if now_ms.is_multiple_of((*period_ms).max(1)) {
                     // The app task's step, as if it had just finished before this tick.
                     nanompc_cf::ffi::nmpc_task_step();
@@ -409,7 +482,10 @@ impl Stabilizer for FirmwareStabilizer {
 
 impl Drop for FirmwareStabilizer {
     fn drop(&mut self) {
-        if matches!(self.commander, Commander::OutOfTree { .. }) {
+        if matches!(
+            self.commander,
+            Commander::OutOfTree { .. } | Commander::Script { kind: None, .. }
+        ) {
             // The library that holds the PID is about to go.
             nanompc_cf::ffi::firmware::set_host_pid(None);
             nanompc_cf::ffi::firmware::set_host_trajectory_reader(None);

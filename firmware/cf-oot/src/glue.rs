@@ -8,9 +8,10 @@
 //!   checks the whole set ([`crate::params`]) and publishes it; the app task applies it before its
 //!   next step, the callback reads `enable` and the hover thrust at once.
 //! - [`Task::step`] runs in the app task at the NMPC's rate: it reads the state, writes the stage
-//!   references (the setpoint's third-order expansion over the horizon with the flatness
-//!   attitude, thrust and rates, [`crate::horizon`]), runs `prepare`, reads the newest state
-//!   again, runs `feedback` and publishes `[T, w]` stamped with the state's time.
+//!   references (the uploaded trajectory ahead of the setpoint with the flatness attitude,
+//!   thrust and rates, [`crate::trajmem`], [`crate::horizon`]; else from the setpoint alone),
+//!   runs `prepare`, reads the newest state again, runs `feedback` and publishes `[T, w]`
+//!   stamped with the state's time.
 
 use crate::convert::{is_position_setpoint, level_setpoint, rad, rate_setpoint, state_to_x0};
 use crate::exchange::{Reader, SeqLock, Words};
@@ -24,7 +25,7 @@ use core::mem::MaybeUninit;
 use core::ptr::addr_of_mut;
 use core::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use nanompc_ocp::Error;
-use nanompc_onboard::reference::Extrapolated;
+use nanompc_onboard::reference::{Extrapolated, yaw_quaternion};
 use nanompc_onboard::{OnboardConfig, OnboardNmpc};
 
 /// Status codes of the C API (`NMPC_*` in nanompc_cf.h).
@@ -399,6 +400,37 @@ pub struct Task<B: AsMut<[f32]> + AsRef<[f32]>> {
     pub stats: Stats,
 }
 
+/// Whether the setpoint moves along a straight line: its velocity, acceleration and jerk (those
+/// not negligible) parallel within 3 degrees. The high-level commander's takeoff, go-to and land
+/// from rest are such plans (one 7th-order profile along the line from start to goal); a curve
+/// (a circle's velocity is normal to its acceleration) is not.
+pub fn along_a_line(s: &FlatSetpoint) -> bool {
+    const SIN_TOL: f32 = 0.05;
+    let vs = [s.vel, s.acc, s.jerk];
+    let n2 = vs.map(|v| v.iter().map(|c| c * c).sum::<f32>());
+    let (k, &big) = n2
+        .iter()
+        .enumerate()
+        .fold((0, &0.0f32), |b, (i, n)| if *n > *b.1 { (i, n) } else { b });
+    if big < 1e-6 {
+        return false;
+    }
+    let d = vs[k];
+    (0..3).all(|i| {
+        if n2[i] < 1e-6 {
+            return true;
+        }
+        let v = vs[i];
+        let c = [
+            v[1] * d[2] - v[2] * d[1],
+            v[2] * d[0] - v[0] * d[2],
+            v[0] * d[1] - v[1] * d[0],
+        ];
+        let c2: f32 = c.iter().map(|x| x * x).sum();
+        c2 <= SIN_TOL * SIN_TOL * n2[i] * big
+    })
+}
+
 /// A trajectory memory that holds nothing.
 unsafe fn no_trajectory(_: u32, _: u32, _: *mut u8) -> bool {
     false
@@ -499,9 +531,11 @@ impl<B: AsMut<[f32]> + AsRef<[f32]>> Task<B> {
     /// The stage references of the horizon from the setpoint in `m`. When the setpoint lies on
     /// the uploaded trajectory ([`crate::trajmem`]), the trajectory's own polynomials over the
     /// horizon with the flatness attitude, thrust and rates ([`crate::horizon`]), the
-    /// quaternions' signs continued from the measured attitude. Otherwise the setpoint at
-    /// constant acceleration with its yaw and the hover thrust (its third-order expansion with
-    /// the flatness inputs was measured and crashes on the fast references: docs/firmware.md).
+    /// quaternions' signs continued from the measured attitude. Otherwise, from the setpoint
+    /// alone, with its yaw and the hover thrust: its third-order expansion while it moves along
+    /// a straight line ([`along_a_line`]: the commander's takeoff, go-to and land), else at
+    /// constant acceleration (the third-order expansion crashes on fast curves; both measured
+    /// in docs/firmware.md).
     /// Not inlined: its frame (the trajectory's pieces) is gone before `prepare` runs, which is
     /// the deepest path of the app task's stack.
     #[inline(never)]
@@ -520,6 +554,24 @@ impl<B: AsMut<[f32]> + AsRef<[f32]>> Task<B> {
         self.log_traj = tracked;
         if !tracked {
             self.stats.unlocked += 1;
+            if along_a_line(&s) {
+                // The commander's takeoff, go-to and land plans: the setpoint's third-order
+                // expansion (positions and velocities; the yaw's attitude, hover thrust).
+                let q = yaw_quaternion(m.yaw_rad);
+                let u = [self.ctrl.hover_thrust_n(), 0.0, 0.0, 0.0];
+                for j in 0..=n {
+                    let t = j as f32 * dt;
+                    let (t2, t3) = (t * t / 2.0, t * t * t / 6.0);
+                    let mut x = [0.0f32; 10];
+                    for i in 0..3 {
+                        x[i] = m.pos[i] + m.vel[i] * t + m.acc[i] * t2 + m.jerk[i] * t3;
+                        x[7 + i] = m.vel[i] + m.acc[i] * t + m.jerk[i] * t2;
+                    }
+                    x[3..7].copy_from_slice(&q);
+                    self.ctrl.set_stage_reference(j, &x, &u);
+                }
+                return;
+            }
             let e = Extrapolated {
                 t0_s: 0.0,
                 pos: m.pos,
@@ -705,6 +757,37 @@ mod tests {
             -rad(sp.attitude_rate.pitch),
             rad(sp.attitude_rate.yaw),
         ]
+    }
+
+    /// A go-to from rest (velocity, acceleration and jerk along the line to the goal) is a
+    /// line; a circle (acceleration normal to the velocity), a turn 4 degrees off the line and
+    /// a setpoint at rest are not.
+    #[test]
+    fn straight_plans_are_told_from_curves() {
+        let d = [0.6f32, -0.8, 0.0];
+        let along = |k: [f32; 3]| FlatSetpoint {
+            vel: d.map(|c| c * k[0]),
+            acc: d.map(|c| c * k[1]),
+            jerk: d.map(|c| c * k[2]),
+            ..FlatSetpoint::default()
+        };
+        assert!(along_a_line(&along([0.7, -1.2, 4.0])));
+        assert!(
+            along_a_line(&along([0.0, 0.0, 3.0])),
+            "the first tick of a take-off"
+        );
+        let circle = FlatSetpoint {
+            vel: [0.0, 3.0, 0.0],
+            acc: [-9.0, 0.0, 0.0],
+            jerk: [0.0, -27.0, 0.0],
+            ..FlatSetpoint::default()
+        };
+        assert!(!along_a_line(&circle));
+        let mut off = along([0.7, -1.2, 4.0]);
+        let (c, s) = (libm::cosf(4f32.to_radians()), libm::sinf(4f32.to_radians()));
+        off.acc = [-1.2 * c * d[0], -1.2 * c * d[1], -1.2 * s];
+        assert!(!along_a_line(&off));
+        assert!(!along_a_line(&FlatSetpoint::default()));
     }
 
     #[test]

@@ -39,6 +39,8 @@ const TOL_A: f32 = 0.05;
 const TOL_J: f32 = 0.5;
 /// Below this speed a setpoint is not located (a hover matches any stationary point).
 const MIN_SPEED_M_S: f32 = 0.05;
+/// A setpoint at rest is still where the located trajectory stopped within this, m.
+const REST_M: f32 = 0.01;
 /// Pieces join when the end of one is the start of the next within this, m.
 const JOIN_M: f32 = 1e-3;
 
@@ -335,18 +337,27 @@ impl Tracker {
             let mut at = self.place();
             if let Some(mut p) = src.piece(at.k) {
                 let dt_s = stamp.wrapping_sub(self.stamp) as f32 * 1e-3;
-                if at.advance(src, &mut p, dt_s, false) {
+                let on = at.advance(src, &mut p, dt_s, false);
+                if on {
                     let t = at.refine(&p, s);
                     if t.matches(&p, s) {
                         self.lock_at(&p, &t, s, stamp);
                         return true;
                     }
                 }
-            }
-            // At rest at the end of the trajectory: stay where it ended.
-            if speed2 < MIN_SPEED_M_S * MIN_SPEED_M_S {
-                self.stamp = stamp;
-                return true;
+                // At rest at the end of the trajectory: stay where it ended, while the setpoint
+                // is still and there (a landing that starts from there is not: its
+                // acceleration and jerk grow at once).
+                let end = self.shifted(flat_at(&p, at.tau)).pos;
+                let still = dist2(s.acc, [0.0; 3]) < TOL_A * TOL_A
+                    && dist2(s.jerk, [0.0; 3]) < TOL_J * TOL_J;
+                if speed2 < MIN_SPEED_M_S * MIN_SPEED_M_S
+                    && still
+                    && dist2(end, s.pos) < REST_M * REST_M
+                {
+                    (self.piece, self.tau, self.stamp) = (at.k, at.tau, stamp);
+                    return true;
+                }
             }
             self.locked = false;
         }
@@ -571,6 +582,21 @@ mod tests {
         let end = t.ahead(&pieces[..], 5.0).unwrap();
         assert_eq!(end.vel, [0.0; 3]);
         assert!((end.pos[1] - flat_at(&pieces[1], 0.5).pos[1]).abs() < 1e-6);
+        // The planner's rest at the end, 0.3 s after the last lock: still located, held there;
+        // a landing from there, 2 cm lower at 1 cm/s: not.
+        let mut rest = flat_at(&pieces[1], 0.5);
+        rest.pos[0] += 0.2;
+        rest.vel = [0.0; 3];
+        rest.acc = [0.0; 3];
+        rest.jerk = [0.0; 3];
+        let mut u = t;
+        assert!(u.update(&pieces[..], &rest, 1700));
+        assert!(u.update(&pieces[..], &rest, 1800));
+        let mut landing = rest;
+        landing.pos[2] -= 0.02;
+        landing.vel[2] = -0.01;
+        assert!(!u.update(&pieces[..], &landing, 1900));
+        assert!(!u.locked);
     }
 
     /// `start_trajectory(time_scale = 2)` (twice as slow) and 0.5 (twice as fast): the rate is
