@@ -39,6 +39,7 @@
 #include <string.h>
 #include <stdio.h>
 #include <stdarg.h>
+#include <setjmp.h>
 
 #include "FreeRTOS.h"
 #include "task.h"
@@ -368,6 +369,86 @@ int nsil_log_get(const char *group, const char *name, int *type, double *value)
   return 0;
 }
 
+/* ---- CRTP on the log port, as log.c's own task takes it ---- */
+
+/* log.c's task (logTask, static in log.c), as logInit hands it to xTaskCreateStatic. */
+static TaskFunction_t log_task;
+/* The packet for the log task and where its next wait for a packet returns to. */
+static CRTPPacket log_pending;
+static bool log_has_pending, log_in_task;
+static jmp_buf log_return;
+/* The log data packets log.c sent (its blocks' timers), oldest first. */
+#define NSIL_LOG_DATA 256
+static CRTPPacket log_data[NSIL_LOG_DATA];
+static uint32_t log_data_head, log_data_count;
+
+/* One packet to the log port on `channel`, run through log.c's own task loop: the task takes
+ * it, processes it (the TOC, or creating, starting, stopping a block) and replies, and its next
+ * wait for a packet returns here. The reply's size and bytes, or -1 for no reply. */
+int nsil_log_crtp(uint8_t channel, const uint8_t *data, uint8_t size, uint8_t *out)
+{
+  if (log_task == NULL || size > CRTP_MAX_DATA_SIZE) {
+    return -1;
+  }
+  memset(&log_pending, 0, sizeof(log_pending));
+  log_pending.header = CRTP_HEADER(CRTP_PORT_LOG, channel);
+  log_pending.size = size;
+  memcpy(log_pending.data, data, size);
+  log_has_pending = true;
+  replied = false;
+  if (setjmp(log_return) == 0) {
+    log_in_task = true;
+    log_task(NULL);
+  }
+  log_in_task = false;
+  log_has_pending = false;
+  if (!replied) {
+    return -1;
+  }
+  memcpy(out, reply.data, reply.size);
+  return reply.size;
+}
+
+/* The oldest log data packet not read yet: its size and bytes (block id, 3-byte timestamp,
+ * values), or -1 if there is none. */
+int nsil_log_data(uint8_t *out)
+{
+  if (log_data_count == 0) {
+    return -1;
+  }
+  const CRTPPacket *pk = &log_data[log_data_head];
+  log_data_head = (log_data_head + 1) % NSIL_LOG_DATA;
+  log_data_count--;
+  memcpy(out, pk->data, pk->size);
+  return pk->size;
+}
+
+/* The OS timers log.c creates for its blocks: period and state as its commands set them, fired
+ * by nsil_log_tick on the simulated clock. */
+#define NSIL_TIMERS 20
+static struct {
+  TimerHandle_t handle;
+  void *id;
+  TimerCallbackFunction_t callback;
+  uint32_t period_ms;
+  bool running;
+  uint64_t next_ms;
+} timers[NSIL_TIMERS];
+static uint32_t timer_count;
+
+static uint64_t now_ms(void) { return now_us / 1000; }
+
+/* Fires every running timer that is due at the simulated time (the firmware's timer task). */
+void nsil_log_tick(void)
+{
+  for (uint32_t i = 0; i < timer_count; i++) {
+    if (timers[i].running && timers[i].callback != NULL && now_ms() >= timers[i].next_ms) {
+      timers[i].next_ms = now_ms() + timers[i].period_ms;
+      timers[i].callback(timers[i].handle);
+    }
+  }
+}
+
 /* ---- What param_logic.c, log.c and the app call of the Crazyflie's system ---- */
 
 int crtpSendPacketBlock(CRTPPacket *p)
@@ -383,6 +464,13 @@ int crtpSendPacket(CRTPPacket *p)
     updates[update_count % 8] = *p;
     update_count++;
   }
+  if (p->port == CRTP_PORT_LOG && p->channel == 2) {
+    if (log_data_count == NSIL_LOG_DATA) {
+      return pdFALSE; /* the radio's queue is full: log.c counts a dropped packet */
+    }
+    log_data[(log_data_head + log_data_count) % NSIL_LOG_DATA] = *p;
+    log_data_count++;
+  }
   return pdTRUE;
 }
 
@@ -390,7 +478,14 @@ bool crtpIsConnected(void) { return true; }
 void crtpInitTaskQueue(CRTPPort taskId) { (void)taskId; }
 int crtpReceivePacketBlock(CRTPPort taskId, CRTPPacket *p)
 {
-  (void)taskId;
+  if (taskId == CRTP_PORT_LOG && log_in_task) {
+    if (!log_has_pending) {
+      longjmp(log_return, 1); /* the log task waits for its next packet: back to the caller */
+    }
+    *p = log_pending;
+    log_has_pending = false;
+    return 0;
+  }
   (void)p;
   return -1;
 }
@@ -423,10 +518,10 @@ bool storageForeach(const char *prefix, storageFunc_t func)
   return true;
 }
 
+/* The worker task's job, run at once (only log.c schedules work here: a block's run). */
 int workerSchedule(void (*function)(void *), void *arg)
 {
-  (void)function;
-  (void)arg;
+  function(arg);
   return 0;
 }
 
@@ -500,12 +595,13 @@ TaskHandle_t xTaskCreateStatic(TaskFunction_t pxTaskCode, const char *const pcNa
                                UBaseType_t uxPriority, StackType_t *const puxStackBuffer,
                                StaticTask_t *const pxTaskBuffer)
 {
-  (void)pxTaskCode;
-  (void)pcName;
   (void)ulStackDepth;
   (void)pvParameters;
   (void)uxPriority;
   (void)puxStackBuffer;
+  if (pcName != NULL && strcmp(pcName, LOG_TASK_NAME) == 0) {
+    log_task = pxTaskCode;
+  }
   return (TaskHandle_t)(pxTaskBuffer ? pxTaskBuffer : &dummy_task);
 }
 TimerHandle_t xTimerCreateStatic(const char *const pcTimerName, const TickType_t xTimerPeriodInTicks,
@@ -514,30 +610,70 @@ TimerHandle_t xTimerCreateStatic(const char *const pcTimerName, const TickType_t
                                  StaticTimer_t *pxTimerBuffer)
 {
   (void)pcTimerName;
-  (void)xTimerPeriodInTicks;
   (void)uxAutoReload;
-  (void)pvTimerID;
-  (void)pxCallbackFunction;
-  return (TimerHandle_t)(pxTimerBuffer ? pxTimerBuffer : &dummy_timer);
+  TimerHandle_t h = (TimerHandle_t)(pxTimerBuffer ? pxTimerBuffer : &dummy_timer);
+  for (uint32_t i = 0; i < timer_count; i++) {
+    if (timers[i].handle == h) {
+      timers[i].id = pvTimerID;
+      timers[i].callback = pxCallbackFunction;
+      timers[i].period_ms = xTimerPeriodInTicks;
+      timers[i].running = false;
+      return h;
+    }
+  }
+  if (timer_count < NSIL_TIMERS) {
+    timers[timer_count].handle = h;
+    timers[timer_count].id = pvTimerID;
+    timers[timer_count].callback = pxCallbackFunction;
+    timers[timer_count].period_ms = xTimerPeriodInTicks;
+    timers[timer_count].running = false;
+    timer_count++;
+  }
+  return h;
 }
 BaseType_t xTimerGenericCommand(TimerHandle_t xTimer, const BaseType_t xCommandID,
                                 const TickType_t xOptionalValue,
                                 BaseType_t *const pxHigherPriorityTaskWoken,
                                 const TickType_t xTicksToWait)
 {
-  (void)xTimer;
-  (void)xCommandID;
-  (void)xOptionalValue;
   (void)pxHigherPriorityTaskWoken;
   (void)xTicksToWait;
+  for (uint32_t i = 0; i < timer_count; i++) {
+    if (timers[i].handle != xTimer) {
+      continue;
+    }
+    switch (xCommandID) {
+    case tmrCOMMAND_CHANGE_PERIOD: /* changing the period starts the timer, as in FreeRTOS */
+      timers[i].period_ms = xOptionalValue;
+      timers[i].running = true;
+      timers[i].next_ms = now_ms() + timers[i].period_ms;
+      break;
+    case tmrCOMMAND_START:
+    case tmrCOMMAND_RESET:
+      timers[i].running = true;
+      timers[i].next_ms = now_ms() + timers[i].period_ms;
+      break;
+    case tmrCOMMAND_STOP:
+    case tmrCOMMAND_DELETE:
+      timers[i].running = false;
+      break;
+    default:
+      break;
+    }
+  }
   return pdTRUE;
 }
 void *pvTimerGetTimerID(const TimerHandle_t xTimer)
 {
-  (void)xTimer;
+  for (uint32_t i = 0; i < timer_count; i++) {
+    if (timers[i].handle == xTimer) {
+      return timers[i].id;
+    }
+  }
   return NULL;
 }
-TickType_t xTaskGetTickCount(void) { return 0; }
+/* The firmware's tick (1 ms): the simulated clock (log.c stamps its data packets with it). */
+TickType_t xTaskGetTickCount(void) { return (TickType_t)(now_us / 1000); }
 void vTaskDelay(const TickType_t xTicksToDelay) { (void)xTicksToDelay; }
 void vTaskDelayUntil(TickType_t *const pxPreviousWakeTime, const TickType_t xTimeIncrement)
 {

@@ -12,7 +12,8 @@
 //! - [`Firmware::param_toc`], [`Firmware::param_set`], [`Firmware::param_get`]: the parameter
 //!   port's packets as cflib sends them (TOC by id, write by id, read by id), dispatched as
 //!   `param_task.c` does.
-//! - [`Firmware::log_get`]: a log variable by group and name (`logGetVarId`, `logGetFloat`).
+//! - [`Firmware::log_get`]: a log variable by group and name (`logGetVarId`, `logGetFloat`);
+//!   the log port as cflib uses it (TOC, blocks, data packets): [`crate::log_port`].
 
 use crate::{Error, Firmware};
 use nanompc_cf::log_vars::LogVars;
@@ -57,6 +58,9 @@ pub(crate) struct AppApi {
     param_updates: unsafe extern "C" fn(*mut u16, *mut u8) -> u32,
     log_get: unsafe extern "C" fn(*const c_char, *const c_char, *mut i32, *mut f64) -> i32,
     console: unsafe extern "C" fn(*mut *const c_char) -> u32,
+    pub(crate) log_crtp: unsafe extern "C" fn(u8, *const u8, u8, *mut u8) -> i32,
+    pub(crate) log_data: unsafe extern "C" fn(*mut u8) -> i32,
+    pub(crate) log_tick: unsafe extern "C" fn(),
 }
 
 /// The symbol `name` of `lib` (built from `c/nanompc_sil_app.c`) as a `T`, the function pointer
@@ -91,6 +95,9 @@ impl AppApi {
             param_updates: symbol(lib, path, "nsil_param_updates")?,
             log_get: symbol(lib, path, "nsil_log_get")?,
             console: symbol(lib, path, "nsil_console")?,
+            log_crtp: symbol(lib, path, "nsil_log_crtp")?,
+            log_data: symbol(lib, path, "nsil_log_data")?,
+            log_tick: symbol(lib, path, "nsil_log_tick")?,
         })
     }
 }
@@ -295,6 +302,10 @@ impl Firmware {
     pub fn controller_type_oot(&self) -> i32 {
         // SAFETY: no arguments.
         unsafe { (self.app().controller_type_oot)() }
+    }
+
+    pub(crate) fn app_api(&self) -> &AppApi {
+        self.app()
     }
 
     fn param_packet(&self, ch: u8, data: &[u8]) -> Option<Vec<u8>> {

@@ -23,6 +23,7 @@ pub mod app;
 pub mod build;
 pub mod flight;
 pub mod hlc;
+pub mod log_port;
 pub mod script;
 pub mod stabilizer;
 pub mod traces;

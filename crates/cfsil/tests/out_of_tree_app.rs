@@ -9,6 +9,7 @@
 use nanompc_cf::convert::{FullState, full_state_setpoint};
 use nanompc_cf::ffi;
 use nanompc_cf::types::{Control, SensorData, Setpoint, State};
+use nanompc_cfsil::log_port::LogError;
 use nanompc_cfsil::{Firmware, FirmwareTree};
 use std::path::Path;
 use std::sync::atomic::Ordering;
@@ -126,6 +127,68 @@ fn selected_by_parameter_tuned_by_parameter_seen_in_logs() {
     // 10 cm below the setpoint: more than the 27 g hover thrust (0.265 N = 36,180 of 65,535).
     assert!(thrust > 36_180.0, "{thrust}");
     assert_eq!(fw.log_get("nmpc", "nosuch"), None);
+
+    // And streamed as cflib streams them: a log block of TOC ids created and started at 10 ms
+    // through the log port (log.c's own task), its data packets decoded by the block's layout.
+    let names = [
+        "nmpc.solves",
+        "nmpc.status",
+        "nmpc.mode",
+        "nmpc.thrust",
+        "nmpc.traj",
+        "nmpc.qpIters",
+    ];
+    let log_toc = fw.log_toc().unwrap();
+    assert!(
+        log_toc
+            .iter()
+            .any(|e| e.group == "nmpc" && e.name == "stepUs")
+    );
+    fw.set_time_us(1_000_000);
+    let block = fw.log_block_create(1, &names).unwrap();
+    assert_eq!(
+        fw.log_block_create(1, &names),
+        Err(LogError::Refused(17)),
+        "EEXIST: block 1 exists"
+    );
+    assert!(matches!(
+        fw.log_block_create(2, &["nmpc.nosuch"]),
+        Err(LogError::Unknown(_))
+    ));
+    fw.log_block_start(1, 10).unwrap();
+    fw.set_time_us(1_005_000);
+    fw.log_tick();
+    assert!(fw.log_data().is_empty(), "not due before 10 ms");
+    fw.set_time_us(1_010_000);
+    fw.log_tick();
+    let packets = fw.log_data();
+    assert_eq!(packets.len(), 1);
+    let first = block.decode(&packets[0]).unwrap();
+    assert_eq!(first.timestamp_ms, 1010);
+    let own = |log: &nanompc_cf::log_vars::LogVars| {
+        vec![
+            f64::from(log.solves.load(Ordering::Relaxed)),
+            f64::from(log.status.load(Ordering::Relaxed)),
+            f64::from(log.mode.load(Ordering::Relaxed)),
+            f64::from(log.command().0),
+            f64::from(log.traj.load(Ordering::Relaxed)),
+            f64::from(log.qp_iters.load(Ordering::Relaxed)),
+        ]
+    };
+    assert_eq!(first.values, own(log));
+    assert_eq!(first.values[..3], [1.0, 0.0, 1.0]);
+    // The next period: a new solve and tick are in the next packet.
+    assert_eq!(ffi::nmpc_task_step(), 0);
+    tick(&mut fw, &mut control, 202);
+    fw.set_time_us(1_020_000);
+    fw.log_tick();
+    let next = block.decode(&fw.log_data()[0]).unwrap();
+    assert_eq!((next.timestamp_ms, next.values[0]), (1020, 2.0));
+    assert_eq!(next.values, own(log));
+    fw.log_block_stop(1).unwrap();
+    fw.set_time_us(1_100_000);
+    fw.log_tick();
+    assert!(fw.log_data().is_empty(), "stopped");
 
     // A valid value is taken: read back, and in force in the controller.
     fw.param_set("nmpc", "mass", 0.031).unwrap();
