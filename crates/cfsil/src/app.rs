@@ -309,46 +309,23 @@ impl Firmware {
     }
 
     fn param_packet(&self, ch: u8, data: &[u8]) -> Option<Vec<u8>> {
-        let mut out = [0u8; 32];
-        // SAFETY: `data` is at most 30 bytes (checked by the library), `out` holds 32.
-        let n = unsafe {
-            (self.app().param_crtp)(
-                ch,
-                data.as_ptr(),
-                data.len().min(255) as u8,
-                out.as_mut_ptr(),
-            )
-        };
-        (n >= 0).then(|| out[..n as usize].to_vec())
+        crtp_packet(self.app().param_crtp, ch, data)
     }
 
     /// The parameter TOC as cflib downloads it (`CMD_GET_INFO_V2`, then `CMD_GET_ITEM_V2` for
     /// each id).
     pub fn param_toc(&self) -> Result<Vec<ParamEntry>, ParamError> {
-        let no = |what: &str| ParamError::Firmware(format!("no answer to {what}"));
-        let info = self
-            .param_packet(channel::TOC, &[CMD_GET_INFO_V2])
-            .filter(|r| r.len() >= 3)
-            .ok_or_else(|| no("the TOC's info"))?;
-        let count = u16::from_le_bytes([info[1], info[2]]);
-        let mut toc = Vec::with_capacity(count as usize);
-        for id in 0..count {
-            let [lo, hi] = id.to_le_bytes();
-            let r = self
-                .param_packet(channel::TOC, &[CMD_GET_ITEM_V2, lo, hi])
-                .filter(|r| r.len() > 4)
-                .ok_or_else(|| no("a TOC item"))?;
-            let mut parts = r[4..].split(|b| *b == 0);
-            let group = String::from_utf8_lossy(parts.next().unwrap_or_default()).into_owned();
-            let name = String::from_utf8_lossy(parts.next().unwrap_or_default()).into_owned();
-            toc.push(ParamEntry {
+        let items = toc_download(|pk| self.param_packet(channel::TOC, pk))
+            .map_err(|what| ParamError::Firmware(format!("no answer to {what}")))?;
+        Ok(items
+            .into_iter()
+            .map(|(id, ty, group, name)| ParamEntry {
                 id,
-                ty: ParamType(r[3]),
+                ty: ParamType(ty),
                 group,
                 name,
-            });
-        }
-        Ok(toc)
+            })
+            .collect())
     }
 
     fn param_entry(&self, group: &str, name: &str) -> Result<ParamEntry, ParamError> {
@@ -414,6 +391,50 @@ impl Firmware {
         let r = unsafe { (self.app().log_get)(g.as_ptr(), n.as_ptr(), &mut ty, &mut v) };
         (r == 0).then_some(v)
     }
+}
+
+/// One packet through a port's entry point of the library (`nsil_param_crtp`,
+/// `nsil_log_crtp`): the reply's bytes, or `None` for no reply.
+pub(crate) fn crtp_packet(
+    f: unsafe extern "C" fn(u8, *const u8, u8, *mut u8) -> i32,
+    ch: u8,
+    data: &[u8],
+) -> Option<Vec<u8>> {
+    let mut out = [0u8; 32];
+    // SAFETY: `data` is at most 30 bytes (checked by the library), `out` holds 32.
+    let n = unsafe {
+        f(
+            ch,
+            data.as_ptr(),
+            data.len().min(255) as u8,
+            out.as_mut_ptr(),
+        )
+    };
+    (n >= 0).then(|| out[..n as usize].to_vec())
+}
+
+/// A TOC as cflib downloads it, the same for parameters and logs (`CMD_GET_INFO_V2`, then
+/// `CMD_GET_ITEM_V2` per id, through `ask` on the TOC channel): id, type byte, group and name
+/// of each entry; on a missing answer, what was asked.
+pub(crate) fn toc_download(
+    mut ask: impl FnMut(&[u8]) -> Option<Vec<u8>>,
+) -> Result<Vec<(u16, u8, String, String)>, &'static str> {
+    let info = ask(&[CMD_GET_INFO_V2])
+        .filter(|r| r.len() >= 3)
+        .ok_or("the TOC's info")?;
+    let count = u16::from_le_bytes([info[1], info[2]]);
+    let mut toc = Vec::with_capacity(count as usize);
+    for id in 0..count {
+        let [lo, hi] = id.to_le_bytes();
+        let r = ask(&[CMD_GET_ITEM_V2, lo, hi])
+            .filter(|r| r.len() > 4)
+            .ok_or("a TOC item")?;
+        let mut parts = r[4..].split(|b| *b == 0);
+        let group = String::from_utf8_lossy(parts.next().unwrap_or_default()).into_owned();
+        let name = String::from_utf8_lossy(parts.next().unwrap_or_default()).into_owned();
+        toc.push((id, r[3], group, name));
+    }
+    Ok(toc)
 }
 
 impl Firmware {

@@ -10,8 +10,6 @@ use crate::Firmware;
 mod cmd {
     pub const TOC_CH: u8 = 0;
     pub const CONTROL_CH: u8 = 1;
-    pub const GET_ITEM_V2: u8 = 2;
-    pub const GET_INFO_V2: u8 = 3;
     pub const CREATE_BLOCK_V2: u8 = 6;
     pub const START_BLOCK_V2: u8 = 8;
     pub const STOP_BLOCK: u8 = 4;
@@ -130,45 +128,22 @@ impl LogBlock {
 
 impl Firmware {
     fn log_packet(&mut self, ch: u8, data: &[u8]) -> Option<Vec<u8>> {
-        let mut out = [0u8; 32];
-        // SAFETY: `data` is at most 30 bytes (checked by the library), `out` holds 32.
-        let n = unsafe {
-            (self.app_api().log_crtp)(
-                ch,
-                data.as_ptr(),
-                data.len().min(255) as u8,
-                out.as_mut_ptr(),
-            )
-        };
-        (n >= 0).then(|| out[..n as usize].to_vec())
+        crate::app::crtp_packet(self.app_api().log_crtp, ch, data)
     }
 
     /// The log TOC as cflib downloads it (`CMD_GET_INFO_V2`, then `CMD_GET_ITEM_V2` per id).
     pub fn log_toc(&mut self) -> Result<Vec<LogEntry>, LogError> {
-        let no = |what: &str| LogError::Firmware(format!("no answer to {what}"));
-        let info = self
-            .log_packet(cmd::TOC_CH, &[cmd::GET_INFO_V2])
-            .filter(|r| r.len() >= 3)
-            .ok_or_else(|| no("the TOC's info"))?;
-        let count = u16::from_le_bytes([info[1], info[2]]);
-        let mut toc = Vec::with_capacity(count as usize);
-        for id in 0..count {
-            let [lo, hi] = id.to_le_bytes();
-            let r = self
-                .log_packet(cmd::TOC_CH, &[cmd::GET_ITEM_V2, lo, hi])
-                .filter(|r| r.len() > 4)
-                .ok_or_else(|| no("a TOC item"))?;
-            let mut parts = r[4..].split(|b| *b == 0);
-            let group = String::from_utf8_lossy(parts.next().unwrap_or_default()).into_owned();
-            let name = String::from_utf8_lossy(parts.next().unwrap_or_default()).into_owned();
-            toc.push(LogEntry {
+        let items = crate::app::toc_download(|pk| self.log_packet(cmd::TOC_CH, pk))
+            .map_err(|what| LogError::Firmware(format!("no answer to {what}")))?;
+        Ok(items
+            .into_iter()
+            .map(|(id, ty, group, name)| LogEntry {
                 id,
-                ty: LogType(r[3]),
+                ty: LogType(ty),
                 group,
                 name,
-            });
-        }
-        Ok(toc)
+            })
+            .collect())
     }
 
     fn control(&mut self, data: &[u8]) -> Result<(), LogError> {
