@@ -325,8 +325,12 @@ int nsil_param_crtp(uint8_t channel, const uint8_t *data, uint8_t size, uint8_t 
   case READ_CH: paramReadProcess(&p); break;
   case WRITE_CH: paramWriteProcess(&p); break;
   case MISC_CH:
-    if (p.data[0] == MISC_SETBYNAME) {
-      paramSetByName(&p);
+    switch (p.data[0]) {
+    case MISC_SETBYNAME: paramSetByName(&p); break;
+    case MISC_PERSISTENT_STORE: paramPersistentStore(&p); break;
+    case MISC_PERSISTENT_GET_STATE: paramPersistentGetState(&p); break;
+    case MISC_PERSISTENT_CLEAR: paramPersistentClear(&p); break;
+    default: break;
     }
     break;
   default: return -1;
@@ -491,31 +495,84 @@ int crtpReceivePacketBlock(CRTPPort taskId, CRTPPacket *p)
 }
 int crtpReset(void) { return 0; }
 
-/* No persistent storage: nothing stored, nothing found. */
+/* The Crazyflie's storage (the EEPROM's key-value store, storage.c), in memory: what cflib's
+ * persistent_store writes through param_logic.c, and what it reads back at a boot
+ * (nsil_param_boot). */
+#define NSIL_STORE 32
+static struct {
+  char key[40];
+  uint8_t value[8];
+  size_t length;
+  bool used;
+} store[NSIL_STORE];
+
+static int store_find(const char *key)
+{
+  for (int i = 0; i < NSIL_STORE; i++) {
+    if (store[i].used && strcmp(store[i].key, key) == 0) {
+      return i;
+    }
+  }
+  return -1;
+}
+
 bool storageStore(const char *key, const void *buffer, size_t length)
 {
-  (void)key;
-  (void)buffer;
-  (void)length;
-  return false;
+  int i = store_find(key);
+  for (int k = 0; i < 0 && k < NSIL_STORE; k++) {
+    if (!store[k].used) {
+      i = k;
+    }
+  }
+  if (i < 0 || length > sizeof(store[i].value) || strlen(key) >= sizeof(store[i].key)) {
+    return false;
+  }
+  strcpy(store[i].key, key);
+  memcpy(store[i].value, buffer, length);
+  store[i].length = length;
+  store[i].used = true;
+  return true;
 }
 size_t storageFetch(const char *key, void *buffer, size_t length)
 {
-  (void)key;
-  (void)buffer;
-  (void)length;
-  return 0;
+  int i = store_find(key);
+  if (i < 0) {
+    return 0;
+  }
+  size_t n = store[i].length < length ? store[i].length : length;
+  if (buffer != NULL) {
+    memcpy(buffer, store[i].value, n);
+  }
+  return n;
 }
 bool storageDelete(const char *key)
 {
-  (void)key;
-  return false;
+  int i = store_find(key);
+  if (i >= 0) {
+    store[i].used = false;
+  }
+  return i >= 0;
 }
 bool storageForeach(const char *prefix, storageFunc_t func)
 {
-  (void)prefix;
-  (void)func;
+  for (int i = 0; i < NSIL_STORE; i++) {
+    if (store[i].used && strncmp(store[i].key, prefix, strlen(prefix)) == 0) {
+      if (!func(store[i].key, store[i].value, store[i].length)) {
+        break;
+      }
+    }
+  }
   return true;
+}
+
+/* A boot as far as the parameters go: the persistent values loaded from the storage
+ * (param_task.c's paramLogicStorageInit, no callbacks), then the app's check of them before the
+ * controller starts (nmpc_app.c's checkStoredParams, as appMain runs it): 1 if they are in
+ * force, 0 if refused. */
+int nsil_param_boot(void)
+{
+  paramLogicStorageInit();
+  return checkStoredParams() ? 1 : 0;
 }
 
 /* The worker task's job, run at once (only log.c schedules work here: a block's run). */

@@ -61,6 +61,7 @@ pub(crate) struct AppApi {
     pub(crate) log_crtp: unsafe extern "C" fn(u8, *const u8, u8, *mut u8) -> i32,
     pub(crate) log_data: unsafe extern "C" fn(*mut u8) -> i32,
     pub(crate) log_tick: unsafe extern "C" fn(),
+    param_boot: unsafe extern "C" fn() -> i32,
 }
 
 /// The symbol `name` of `lib` (built from `c/nanompc_sil_app.c`) as a `T`, the function pointer
@@ -98,6 +99,7 @@ impl AppApi {
             log_crtp: symbol(lib, path, "nsil_log_crtp")?,
             log_data: symbol(lib, path, "nsil_log_data")?,
             log_tick: symbol(lib, path, "nsil_log_tick")?,
+            param_boot: symbol(lib, path, "nsil_param_boot")?,
         })
     }
 }
@@ -107,7 +109,11 @@ mod channel {
     pub const TOC: u8 = 0;
     pub const READ: u8 = 1;
     pub const WRITE: u8 = 2;
+    pub const MISC: u8 = 3;
 }
+/// `MISC_PERSISTENT_STORE` and `MISC_PERSISTENT_CLEAR` (`param.h`).
+const MISC_PERSISTENT_STORE: u8 = 3;
+const MISC_PERSISTENT_CLEAR: u8 = 5;
 /// TOC commands of protocol version 2 (`param_logic.c`).
 const CMD_GET_ITEM_V2: u8 = 2;
 const CMD_GET_INFO_V2: u8 = 3;
@@ -371,6 +377,39 @@ impl Firmware {
             )));
         }
         Ok(decode(e.ty, &r[3..]))
+    }
+
+    /// cflib's `persistent_store(name)` (`true`) or `persistent_clear(name)` (`false`): the
+    /// value in force of `group.name` kept in the Crazyflie's storage, or removed from it.
+    /// Refused (`ENOENT`) for a parameter that is not persistent.
+    pub fn param_persistent(
+        &mut self,
+        group: &str,
+        name: &str,
+        store: bool,
+    ) -> Result<(), ParamError> {
+        let e = self.param_entry(group, name)?;
+        let c = if store {
+            MISC_PERSISTENT_STORE
+        } else {
+            MISC_PERSISTENT_CLEAR
+        };
+        let [lo, hi] = e.id.to_le_bytes();
+        match self.param_packet(channel::MISC, &[c, lo, hi]) {
+            Some(r) if r.len() == 4 && r[3] == 0 => Ok(()),
+            r => Err(ParamError::Firmware(format!(
+                "persistent {} of {group}.{name} answered {r:?}",
+                if store { "store" } else { "clear" }
+            ))),
+        }
+    }
+
+    /// A boot, as far as the parameters go: the firmware loads the stored persistent values
+    /// (without their callbacks), then the app checks them as a set before the controller
+    /// starts. Whether they were taken (`false`: refused, the values in force kept).
+    pub fn param_boot(&mut self) -> bool {
+        // SAFETY: no arguments.
+        unsafe { (self.app().param_boot)() == 1 }
     }
 
     /// Value updates the firmware sent by itself (as cflib receives them): how many so far, and

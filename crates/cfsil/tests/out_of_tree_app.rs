@@ -222,6 +222,43 @@ fn selected_by_parameter_tuned_by_parameter_seen_in_logs() {
     let e = fw.param_set("nmpc", "nosuch", 1.0).unwrap_err();
     assert!(e.to_string().contains("nmpc.nosuch"), "{e}");
 
+    // Persistent parameters as cflib stores them: the mass in force (0.031) stored; at a boot
+    // the firmware loads it and the app checks the stored set: taken.
+    let in_force = || {
+        let mut p = nanompc_cf::params::Params::DEFAULT;
+        // SAFETY: writes one Params.
+        unsafe { ffi::nmpc_get_params(&mut p) };
+        p
+    };
+    assert!(
+        fw.param_persistent("nmpc", "enable", true).is_err(),
+        "not persistent"
+    );
+    fw.param_persistent("nmpc", "mass", true).unwrap();
+    fw.param_set("nmpc", "mass", 0.027).unwrap();
+    assert!(fw.param_boot());
+    assert_eq!(fw.param_get("nmpc", "mass").unwrap(), f64::from(0.031f32));
+    assert_eq!(in_force().mass_kg, 0.031);
+    // Each value valid when stored, the stored set not (thrustMax 0.40 N < 1.2 x 40 g x g):
+    // refused as a set at the boot, the values in force stay and are put back.
+    fw.param_set("nmpc", "thrustMax", 0.40).unwrap();
+    fw.param_persistent("nmpc", "thrustMax", true).unwrap();
+    fw.param_set("nmpc", "thrustMax", 0.48).unwrap();
+    fw.param_set("nmpc", "mass", 0.040).unwrap();
+    fw.param_persistent("nmpc", "mass", true).unwrap();
+    fw.param_set("nmpc", "mass", 0.031).unwrap();
+    assert!(!fw.param_boot());
+    assert_eq!(fw.param_get("nmpc", "mass").unwrap(), f64::from(0.031f32));
+    assert_eq!(
+        fw.param_get("nmpc", "thrustMax").unwrap(),
+        f64::from(0.48f32)
+    );
+    let p = in_force();
+    assert_eq!((p.mass_kg, p.thrust_max_n), (0.031, 0.48));
+    fw.param_persistent("nmpc", "thrustMax", false).unwrap();
+    fw.param_persistent("nmpc", "mass", false).unwrap();
+    assert!(fw.param_boot(), "nothing stored: the values in force");
+
     // Obstacles from a PC: written field by field, taken when seq changes, logged.
     for (name, v) in [
         ("x0", 1.5),

@@ -114,23 +114,11 @@ fn every_kept_symbol_is_declared_in_the_header() {
     }
 }
 
-/// The `X(TYPE, name, field)` lines of the app's parameter list.
+/// The `X(TYPE, name, field, FLAGS)` lines of the app's parameter list (without the flags).
 fn app_params() -> Vec<(String, String, String)> {
-    let start = APP.find("#define NMPC_PARAMS(X)").expect("NMPC_PARAMS");
-    APP[start..]
-        .lines()
-        .skip(1)
-        .take_while(|l| l.trim_start().starts_with("X("))
-        .map(|l| {
-            let inner = l.trim().trim_end_matches('\\').trim();
-            let inner = inner.strip_prefix("X(").and_then(|s| s.strip_suffix(')'));
-            let parts: Vec<String> = inner
-                .expect("X(...)")
-                .split(',')
-                .map(|s| s.trim().to_string())
-                .collect();
-            (parts[0].clone(), parts[1].clone(), parts[2].clone())
-        })
+    app_flags()
+        .into_iter()
+        .map(|(ty, name, field, _)| (ty, name, field))
         .collect()
 }
 
@@ -164,6 +152,36 @@ fn the_parameter_table_covers_nmpc_params_t_with_matching_types() {
         .map(|p| p.1.as_str())
         .collect();
     assert_eq!(app_weights, weight_names);
+    // Persistent: the weights, bounds and mass; not `enable`.
+    for (_, name, _, flags) in app_flags() {
+        let want = if name == "enable" {
+            "0"
+        } else {
+            "PARAM_PERSISTENT"
+        };
+        assert_eq!(flags, want, "{name}");
+    }
+}
+
+/// The `X(TYPE, name, field, FLAGS)` lines of the app's parameter list, with their flags.
+fn app_flags() -> Vec<(String, String, String, String)> {
+    let start = APP.find("#define NMPC_PARAMS(X)").expect("NMPC_PARAMS");
+    APP[start..]
+        .lines()
+        .skip(1)
+        .take_while(|l| l.trim_start().starts_with("X("))
+        .map(|l| {
+            let inner = l.trim().trim_end_matches('\\').trim();
+            let p: Vec<String> = inner
+                .strip_prefix("X(")
+                .and_then(|s| s.strip_suffix(')'))
+                .expect("X(...)")
+                .split(',')
+                .map(|s| s.trim().to_string())
+                .collect();
+            (p[0].clone(), p[1].clone(), p[2].clone(), p[3].clone())
+        })
+        .collect()
 }
 
 #[test]

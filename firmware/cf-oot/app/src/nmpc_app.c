@@ -33,8 +33,13 @@
 
 #include "nanompc_cf.h"
 
+static bool checkStoredParams(void);
+
 void appMain(void)
 {
+  if (!checkStoredParams()) {
+    DEBUG_PRINT("NMPC: the stored parameters were refused as a set; the defaults are in force\n");
+  }
   if (nmpc_task_init() != NMPC_OK) {
     DEBUG_PRINT("NMPC init failed: the controller will only pass setpoints to the PID\n");
     while (1) {
@@ -50,22 +55,25 @@ void appMain(void)
   }
 }
 
-/* The parameters: type, name in the group, field of nmpc_params_t (one list for the table and
- * for putting back a refused value). */
-#define NMPC_PARAMS(X)                        \
-  X(PARAM_UINT8, enable, enable)              \
-  X(PARAM_FLOAT, wPosXY, w_pos_xy)            \
-  X(PARAM_FLOAT, wPosZ, w_pos_z)              \
-  X(PARAM_FLOAT, wAtt, w_att)                 \
-  X(PARAM_FLOAT, wVelXY, w_vel_xy)            \
-  X(PARAM_FLOAT, wVelZ, w_vel_z)              \
-  X(PARAM_FLOAT, wThrust, w_thrust)           \
-  X(PARAM_FLOAT, wRateRP, w_rate_rp)          \
-  X(PARAM_FLOAT, wRateYaw, w_rate_yaw)        \
-  X(PARAM_FLOAT, thrustMin, thrust_min_n)     \
-  X(PARAM_FLOAT, thrustMax, thrust_max_n)     \
-  X(PARAM_FLOAT, rateMax, rate_max_dps)       \
-  X(PARAM_FLOAT, mass, mass_kg)
+/* The parameters: type, name in the group, field of nmpc_params_t, flags (one list for the
+ * table and for putting back a refused value). The weights, bounds and mass are persistent: cflib's
+ * persistent_store keeps them in the Crazyflie's storage, and the firmware loads them at boot
+ * (without the callback: appMain checks them as a set, checkStoredParams). `enable` is not: a
+ * Crazyflie boots with the NMPC enabled. */
+#define NMPC_PARAMS(X)                                          \
+  X(PARAM_UINT8, enable, enable, 0)                             \
+  X(PARAM_FLOAT, wPosXY, w_pos_xy, PARAM_PERSISTENT)            \
+  X(PARAM_FLOAT, wPosZ, w_pos_z, PARAM_PERSISTENT)              \
+  X(PARAM_FLOAT, wAtt, w_att, PARAM_PERSISTENT)                 \
+  X(PARAM_FLOAT, wVelXY, w_vel_xy, PARAM_PERSISTENT)            \
+  X(PARAM_FLOAT, wVelZ, w_vel_z, PARAM_PERSISTENT)              \
+  X(PARAM_FLOAT, wThrust, w_thrust, PARAM_PERSISTENT)           \
+  X(PARAM_FLOAT, wRateRP, w_rate_rp, PARAM_PERSISTENT)          \
+  X(PARAM_FLOAT, wRateYaw, w_rate_yaw, PARAM_PERSISTENT)        \
+  X(PARAM_FLOAT, thrustMin, thrust_min_n, PARAM_PERSISTENT)     \
+  X(PARAM_FLOAT, thrustMax, thrust_max_n, PARAM_PERSISTENT)     \
+  X(PARAM_FLOAT, rateMax, rate_max_dps, PARAM_PERSISTENT)       \
+  X(PARAM_FLOAT, mass, mass_kg, PARAM_PERSISTENT)
 
 /* Tells the clients the value of a parameter the callback put back (paramSet* sends the update;
  * it calls the group's callback again, with values in force, which are taken). */
@@ -90,7 +98,7 @@ static void paramsChanged(void)
     return;
   }
   nmpc_get_params(&nmpc_params);
-#define NMPC_PUT_BACK(TYPE, NAME, FIELD)                                         \
+#define NMPC_PUT_BACK(TYPE, NAME, FIELD, FLAGS)                                         \
   if (memcmp(&written.FIELD, &nmpc_params.FIELD, sizeof(written.FIELD)) != 0) { \
     announce("nmpc", #NAME, (TYPE) == PARAM_FLOAT);                                      \
   }
@@ -98,8 +106,27 @@ static void paramsChanged(void)
 #undef NMPC_PUT_BACK
 }
 
-#define NMPC_PARAM_ENTRY(TYPE, NAME, FIELD) \
-  PARAM_ADD_WITH_CALLBACK(TYPE, NAME, &nmpc_params.FIELD, &paramsChanged)
+/* The persistent values the firmware loaded from storage at boot (it sets them without calling
+ * the callback), checked as a set as any write is: true if they are in force (or none differ
+ * from the defaults); false if refused, and then the values in force are put back into the
+ * table (the stored ones stay in storage until the user stores or clears them). */
+static bool checkStoredParams(void)
+{
+  nmpc_params_t inForce;
+  nmpc_get_params(&inForce);
+  if (memcmp(&inForce, &nmpc_params, sizeof(inForce)) == 0) {
+    return true;
+  }
+  const nmpc_params_t stored = nmpc_params;
+  if (nmpc_set_params(&stored) == NMPC_OK) {
+    return true;
+  }
+  nmpc_params = inForce;
+  return false;
+}
+
+#define NMPC_PARAM_ENTRY(TYPE, NAME, FIELD, FLAGS) \
+  PARAM_ADD_WITH_CALLBACK(TYPE | FLAGS, NAME, &nmpc_params.FIELD, &paramsChanged)
 PARAM_GROUP_START(nmpc)
 NMPC_PARAMS(NMPC_PARAM_ENTRY)
 PARAM_GROUP_STOP(nmpc)
