@@ -375,8 +375,13 @@ impl Tracker {
                 if v2 < 1e-8 {
                     continue;
                 }
-                // The direction from the velocity's sense, the rate from its length.
+                // The direction from the velocity's sense, the rate from its length; a sample
+                // whose velocity points more than 45 degrees off the setpoint's (either sense)
+                // is not refined (16 samples a piece: the nearest one is far closer).
                 let dot: f32 = (0..3).map(|i| f.vel[i] * s.vel[i]).sum();
+                if dot * dot < 0.5 * v2 * speed2 {
+                    continue;
+                }
                 let sign = if dot >= 0.0 { 1.0 } else { -1.0 };
                 let rate = (sign * dot / v2).clamp(RATE_MIN, RATE_MAX);
                 let at = Place { k, tau, rate, sign }.refine(&p, s);
