@@ -10,7 +10,9 @@
  * Parameter group nmpc: the values live in the library's nmpc_params; after a write the
  * firmware's parameter task calls paramsChanged(), which passes them to nmpc_set_params. A
  * refused value is put back to the one in force, and the clients (cfclient, cflib, Crazyswarm2)
- * are told so, as for any value the firmware changes itself.
+ * are told so, as for any value the firmware changes itself. The weights, bounds and mass are
+ * persistent (cflib's persistent_store); what the firmware loads from storage at boot is checked
+ * as a set before the controller starts (checkStoredParams).
  *
  * Log group nmpc: the library's nmpc_log, written by the controller.
  *
