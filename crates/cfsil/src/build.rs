@@ -206,6 +206,13 @@ pub fn library(tree: &FirmwareTree) -> Result<PathBuf, Error> {
     if lib.is_file() {
         return Ok(lib);
     }
+    // One build at a time in this process: threads of one process (tests) would otherwise
+    // write the same sources and the same partial library at once.
+    static BUILDING: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    let _one = BUILDING.lock().unwrap_or_else(|e| e.into_inner());
+    if lib.is_file() {
+        return Ok(lib);
+    }
     std::fs::create_dir_all(&dir).map_err(|e| Error::Io {
         path: dir.clone(),
         err: e.to_string(),
