@@ -12,7 +12,8 @@
 //! - [`Firmware::param_toc`], [`Firmware::param_set`], [`Firmware::param_get`]: the parameter
 //!   port's packets as cflib sends them (TOC by id, write by id, read by id), dispatched as
 //!   `param_task.c` does.
-//! - [`Firmware::log_get`]: a log variable by group and name (`logGetVarId`, `logGetFloat`).
+//! - [`Firmware::log_get`]: a log variable by group and name (`logGetVarId`, `logGetFloat`);
+//!   the log port as cflib uses it (TOC, blocks, data packets): [`crate::log_port`].
 
 use crate::{Error, Firmware};
 use nanompc_cf::log_vars::LogVars;
@@ -57,6 +58,10 @@ pub(crate) struct AppApi {
     param_updates: unsafe extern "C" fn(*mut u16, *mut u8) -> u32,
     log_get: unsafe extern "C" fn(*const c_char, *const c_char, *mut i32, *mut f64) -> i32,
     console: unsafe extern "C" fn(*mut *const c_char) -> u32,
+    pub(crate) log_crtp: unsafe extern "C" fn(u8, *const u8, u8, *mut u8) -> i32,
+    pub(crate) log_data: unsafe extern "C" fn(*mut u8) -> i32,
+    pub(crate) log_tick: unsafe extern "C" fn(),
+    param_boot: unsafe extern "C" fn() -> i32,
 }
 
 /// The symbol `name` of `lib` (built from `c/nanompc_sil_app.c`) as a `T`, the function pointer
@@ -91,6 +96,10 @@ impl AppApi {
             param_updates: symbol(lib, path, "nsil_param_updates")?,
             log_get: symbol(lib, path, "nsil_log_get")?,
             console: symbol(lib, path, "nsil_console")?,
+            log_crtp: symbol(lib, path, "nsil_log_crtp")?,
+            log_data: symbol(lib, path, "nsil_log_data")?,
+            log_tick: symbol(lib, path, "nsil_log_tick")?,
+            param_boot: symbol(lib, path, "nsil_param_boot")?,
         })
     }
 }
@@ -100,7 +109,11 @@ mod channel {
     pub const TOC: u8 = 0;
     pub const READ: u8 = 1;
     pub const WRITE: u8 = 2;
+    pub const MISC: u8 = 3;
 }
+/// `MISC_PERSISTENT_STORE` and `MISC_PERSISTENT_CLEAR` (`param.h`).
+const MISC_PERSISTENT_STORE: u8 = 3;
+const MISC_PERSISTENT_CLEAR: u8 = 5;
 /// TOC commands of protocol version 2 (`param_logic.c`).
 const CMD_GET_ITEM_V2: u8 = 2;
 const CMD_GET_INFO_V2: u8 = 3;
@@ -297,47 +310,28 @@ impl Firmware {
         unsafe { (self.app().controller_type_oot)() }
     }
 
+    pub(crate) fn app_api(&self) -> &AppApi {
+        self.app()
+    }
+
     fn param_packet(&self, ch: u8, data: &[u8]) -> Option<Vec<u8>> {
-        let mut out = [0u8; 32];
-        // SAFETY: `data` is at most 30 bytes (checked by the library), `out` holds 32.
-        let n = unsafe {
-            (self.app().param_crtp)(
-                ch,
-                data.as_ptr(),
-                data.len().min(255) as u8,
-                out.as_mut_ptr(),
-            )
-        };
-        (n >= 0).then(|| out[..n as usize].to_vec())
+        crtp_packet(self.app().param_crtp, ch, data)
     }
 
     /// The parameter TOC as cflib downloads it (`CMD_GET_INFO_V2`, then `CMD_GET_ITEM_V2` for
     /// each id).
     pub fn param_toc(&self) -> Result<Vec<ParamEntry>, ParamError> {
-        let no = |what: &str| ParamError::Firmware(format!("no answer to {what}"));
-        let info = self
-            .param_packet(channel::TOC, &[CMD_GET_INFO_V2])
-            .filter(|r| r.len() >= 3)
-            .ok_or_else(|| no("the TOC's info"))?;
-        let count = u16::from_le_bytes([info[1], info[2]]);
-        let mut toc = Vec::with_capacity(count as usize);
-        for id in 0..count {
-            let [lo, hi] = id.to_le_bytes();
-            let r = self
-                .param_packet(channel::TOC, &[CMD_GET_ITEM_V2, lo, hi])
-                .filter(|r| r.len() > 4)
-                .ok_or_else(|| no("a TOC item"))?;
-            let mut parts = r[4..].split(|b| *b == 0);
-            let group = String::from_utf8_lossy(parts.next().unwrap_or_default()).into_owned();
-            let name = String::from_utf8_lossy(parts.next().unwrap_or_default()).into_owned();
-            toc.push(ParamEntry {
+        let items = toc_download(|pk| self.param_packet(channel::TOC, pk))
+            .map_err(|what| ParamError::Firmware(format!("no answer to {what}")))?;
+        Ok(items
+            .into_iter()
+            .map(|(id, ty, group, name)| ParamEntry {
                 id,
-                ty: ParamType(r[3]),
+                ty: ParamType(ty),
                 group,
                 name,
-            });
-        }
-        Ok(toc)
+            })
+            .collect())
     }
 
     fn param_entry(&self, group: &str, name: &str) -> Result<ParamEntry, ParamError> {
@@ -385,6 +379,39 @@ impl Firmware {
         Ok(decode(e.ty, &r[3..]))
     }
 
+    /// cflib's `persistent_store(name)` (`true`) or `persistent_clear(name)` (`false`): the
+    /// value in force of `group.name` kept in the Crazyflie's storage, or removed from it.
+    /// Refused (`ENOENT`) for a parameter that is not persistent.
+    pub fn param_persistent(
+        &mut self,
+        group: &str,
+        name: &str,
+        store: bool,
+    ) -> Result<(), ParamError> {
+        let e = self.param_entry(group, name)?;
+        let c = if store {
+            MISC_PERSISTENT_STORE
+        } else {
+            MISC_PERSISTENT_CLEAR
+        };
+        let [lo, hi] = e.id.to_le_bytes();
+        match self.param_packet(channel::MISC, &[c, lo, hi]) {
+            Some(r) if r.len() == 4 && r[3] == 0 => Ok(()),
+            r => Err(ParamError::Firmware(format!(
+                "persistent {} of {group}.{name} answered {r:?}",
+                if store { "store" } else { "clear" }
+            ))),
+        }
+    }
+
+    /// A boot, as far as the parameters go: the firmware loads the stored persistent values
+    /// (without their callbacks), then the app checks them as a set before the controller
+    /// starts. Whether they were taken (`false`: refused, the values in force kept).
+    pub fn param_boot(&mut self) -> bool {
+        // SAFETY: no arguments.
+        unsafe { (self.app().param_boot)() == 1 }
+    }
+
     /// Value updates the firmware sent by itself (as cflib receives them): how many so far, and
     /// the id and value bytes of the last one.
     pub fn param_updates(&self) -> (u32, u16, [u8; 4]) {
@@ -403,6 +430,50 @@ impl Firmware {
         let r = unsafe { (self.app().log_get)(g.as_ptr(), n.as_ptr(), &mut ty, &mut v) };
         (r == 0).then_some(v)
     }
+}
+
+/// One packet through a port's entry point of the library (`nsil_param_crtp`,
+/// `nsil_log_crtp`): the reply's bytes, or `None` for no reply.
+pub(crate) fn crtp_packet(
+    f: unsafe extern "C" fn(u8, *const u8, u8, *mut u8) -> i32,
+    ch: u8,
+    data: &[u8],
+) -> Option<Vec<u8>> {
+    let mut out = [0u8; 32];
+    // SAFETY: `data` is at most 30 bytes (checked by the library), `out` holds 32.
+    let n = unsafe {
+        f(
+            ch,
+            data.as_ptr(),
+            data.len().min(255) as u8,
+            out.as_mut_ptr(),
+        )
+    };
+    (n >= 0).then(|| out[..n as usize].to_vec())
+}
+
+/// A TOC as cflib downloads it, the same for parameters and logs (`CMD_GET_INFO_V2`, then
+/// `CMD_GET_ITEM_V2` per id, through `ask` on the TOC channel): id, type byte, group and name
+/// of each entry; on a missing answer, what was asked.
+pub(crate) fn toc_download(
+    mut ask: impl FnMut(&[u8]) -> Option<Vec<u8>>,
+) -> Result<Vec<(u16, u8, String, String)>, &'static str> {
+    let info = ask(&[CMD_GET_INFO_V2])
+        .filter(|r| r.len() >= 3)
+        .ok_or("the TOC's info")?;
+    let count = u16::from_le_bytes([info[1], info[2]]);
+    let mut toc = Vec::with_capacity(count as usize);
+    for id in 0..count {
+        let [lo, hi] = id.to_le_bytes();
+        let r = ask(&[CMD_GET_ITEM_V2, lo, hi])
+            .filter(|r| r.len() > 4)
+            .ok_or("a TOC item")?;
+        let mut parts = r[4..].split(|b| *b == 0);
+        let group = String::from_utf8_lossy(parts.next().unwrap_or_default()).into_owned();
+        let name = String::from_utf8_lossy(parts.next().unwrap_or_default()).into_owned();
+        toc.push((id, r[3], group, name));
+    }
+    Ok(toc)
 }
 
 impl Firmware {
