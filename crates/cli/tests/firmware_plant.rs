@@ -193,7 +193,8 @@ fn with_a_checkout_the_firmware_comparison_writes_its_folder() {
         "--out",
         s(&out),
     ]);
-    assert!(text.contains("wrote 11 files to"), "{text}");
+    // compare.json, six logs, and three figures as SVG and PNG.
+    assert!(text.contains("wrote 13 files to"), "{text}");
     let j = json(&std::fs::read_to_string(out.join("compare.json")).unwrap());
     for k in [
         "nmpc-host",
@@ -213,7 +214,14 @@ fn with_a_checkout_the_firmware_comparison_writes_its_folder() {
             log.lines().count()
         );
     }
-    for f in ["trajectory_3d.svg", "position.svg", "position.png"] {
+    for f in [
+        "trajectory_3d.svg",
+        "trajectory_3d.png",
+        "position.svg",
+        "position.png",
+        "position_error.svg",
+        "position_error.png",
+    ] {
         assert!(out.join(f).is_file(), "{f}");
     }
     let _ = std::fs::remove_dir_all(&d);

@@ -353,7 +353,7 @@ mod tests {
     #[test]
     fn built_in_place_flies_as_built_by_value() {
         let cfg = retuned();
-        let mut slot = MaybeUninit::uninit();
+        let mut slot = MaybeUninit::<OnboardNmpc<Vec<f32>>>::uninit();
         let buf = vec![0.0; OnboardNmpc::<Vec<f32>>::buffer_len(cfg.horizon)];
         let a = OnboardNmpc::new_in(&mut slot, &cfg, buf).unwrap();
         assert!((a.hover_thrust_n() - 0.033 * 9.81).abs() < 1e-6);
@@ -365,7 +365,7 @@ mod tests {
         // A bad configuration leaves the slot empty and says why.
         let mut bad = cfg;
         bad.mass_kg = -1.0;
-        let mut slot = MaybeUninit::uninit();
+        let mut slot = MaybeUninit::<OnboardNmpc<Vec<f32>>>::uninit();
         let buf = vec![0.0; OnboardNmpc::<Vec<f32>>::buffer_len(bad.horizon)];
         assert!(OnboardNmpc::new_in(&mut slot, &bad, buf).is_err());
         let short = vec![0.0; 10];
