@@ -137,6 +137,10 @@ pub struct MpcSettings<T> {
     pub rk_stages: usize,
     /// Runge-Kutta steps per shooting interval.
     pub rk_steps: usize,
+    /// Runge-Kutta steps of the sensitivities (the Jacobians `A`, `B`), at most `rk_steps`;
+    /// `None`: `rk_steps` (exact Jacobians). The gaps always use `rk_steps`
+    /// ([`RateErk::with_sens_steps`]).
+    pub rk_sens_steps: Option<usize>,
     /// QP tolerance.
     pub qp_tol: T,
     /// QP iteration limit.
@@ -168,6 +172,7 @@ impl<T: Real> MpcSettings<T> {
             w_terminal,
             rk_stages: 4,
             rk_steps: 3,
+            rk_sens_steps: None,
             qp_tol: d.qp.tol,
             qp_max_iter: d.qp.max_iter,
             qp_method: QpMethod::Auto,
@@ -231,13 +236,21 @@ pub fn builder<T: Real>(
     let param = v.params()?;
     let (u_min, u_max) = v.input_bounds();
     validate_input_bounds(&u_min, &u_max)?;
-    let integrator = RateErk::with_stages(s.rk_stages, s.rk_steps).ok_or(BAD_INTEGRATOR)?;
+    let integrator = rate_erk(s)?;
     Ok(RtiSolver::builder_with_param(RateModel, param, ocp(v, s))
         .integrator(integrator)
         .settings(s.solver_settings()))
 }
 
-const BAD_INTEGRATOR: Error = Error::InvalidSettings("integrator: stages 1..=4 and steps >= 1");
+/// `s`'s Runge-Kutta method with the rate model's structured sensitivities.
+fn rate_erk<T: Real>(s: &MpcSettings<T>) -> Result<RateErk<T>, Error> {
+    RateErk::with_stages(s.rk_stages, s.rk_steps)
+        .and_then(|e| e.with_sens_steps(s.rk_sens_steps.unwrap_or(s.rk_steps)))
+        .ok_or(BAD_INTEGRATOR)
+}
+
+const BAD_INTEGRATOR: Error =
+    Error::InvalidSettings("integrator: stages 1..=4, steps >= 1, 1 <= sensitivity steps <= steps");
 
 /// The buffer length of an MPC without path constraints at horizon `n` with QP method `method`
 /// (a `const fn`: the size of a static buffer).
@@ -278,9 +291,7 @@ impl<T: Real> RateIntegrator<T> {
     /// `s`'s Runge-Kutta method with sensitivities `sens`.
     pub fn of(s: &MpcSettings<T>, sens: Sensitivities) -> Result<Self, Error> {
         Ok(match sens {
-            Sensitivities::Structured => RateIntegrator::Structured(
-                RateErk::with_stages(s.rk_stages, s.rk_steps).ok_or(BAD_INTEGRATOR)?,
-            ),
+            Sensitivities::Structured => RateIntegrator::Structured(rate_erk(s)?),
             Sensitivities::Dual => RateIntegrator::Dual(
                 AnyErk::with_stages(s.rk_stages, s.rk_steps).ok_or(BAD_INTEGRATOR)?,
             ),

@@ -35,6 +35,8 @@ pub struct RateErk<T> {
     b: [T; 4],
     stages: usize,
     steps: usize,
+    /// Steps of the sensitivity integration (`steps` unless [`RateErk::with_sens_steps`]).
+    sens_steps: usize,
 }
 
 impl<T: Real> RateErk<T> {
@@ -47,6 +49,7 @@ impl<T: Real> RateErk<T> {
             b: [T::ZERO; 4],
             stages,
             steps,
+            sens_steps: steps,
         };
         macro_rules! copy {
             ($e:expr) => {{
@@ -76,6 +79,24 @@ impl<T: Real> RateErk<T> {
     /// Steps per interval.
     pub fn steps(&self) -> usize {
         self.steps
+    }
+
+    /// The Jacobians `A`, `B` from `sens_steps` steps of the same method, the state (and so the
+    /// multiple-shooting gaps) still from [`RateErk::steps`]: an inexact-Jacobian RTI whose
+    /// gaps are exact (its fixed points satisfy the dynamics exactly; the step direction, and
+    /// so the optimality of the fixed point, carries the Jacobians' truncation error). `None`
+    /// for zero steps or more than `steps`. The default is `steps`: exact sensitivities.
+    pub fn with_sens_steps(mut self, sens_steps: usize) -> Option<Self> {
+        if sens_steps == 0 || sens_steps > self.steps {
+            return None;
+        }
+        self.sens_steps = sens_steps;
+        Some(self)
+    }
+
+    /// Steps of the sensitivity integration per interval.
+    pub fn sens_steps(&self) -> usize {
+        self.sens_steps
     }
 }
 
@@ -311,7 +332,7 @@ impl<T: Real> Integrator<T, RateModel, NX, NU> for RateErk<T> {
 
     fn simulate_sens(
         &self,
-        _m: &RateModel,
+        m: &RateModel,
         p: &RateParams<T>,
         x: &[T; NX],
         u: &[T; NU],
@@ -319,7 +340,9 @@ impl<T: Real> Integrator<T, RateModel, NX, NU> for RateErk<T> {
         a: &mut [[T; NX]; NX],
         b: &mut [[T; NU]; NX],
     ) -> [T; NX] {
-        let steps = self.steps.max(1);
+        // Fewer steps for the Jacobians (`with_sens_steps`): the state from every step.
+        let fine = (self.sens_steps < self.steps).then(|| self.simulate(m, p, x, u, h));
+        let steps = self.sens_steps.max(1);
         let hs = h / T::from_usize(steps);
         let mut xs = *x;
         let mut ss = [[T::ZERO; NC]; NX];
@@ -330,7 +353,7 @@ impl<T: Real> Integrator<T, RateModel, NX, NU> for RateErk<T> {
             for _ in 0..steps {
                 Self::rk4_step(&mut xs, &mut ss, u, p, hs);
             }
-            return assemble(xs, &ss, h, a, b);
+            return fine.unwrap_or(assemble(xs, &ss, h, a, b));
         }
         let mut k = [[T::ZERO; NX]; 4];
         let mut ks = [[[T::ZERO; NC]; NX]; 4];
@@ -392,7 +415,7 @@ impl<T: Real> Integrator<T, RateModel, NX, NU> for RateErk<T> {
                 }
             }
         }
-        assemble(xs, &ss, h, a, b)
+        fine.unwrap_or(assemble(xs, &ss, h, a, b))
     }
 }
 
@@ -466,6 +489,42 @@ mod tests {
     #[test]
     fn structured_sensitivities_equal_dual_numbers_f32() {
         compare::<f32>(4, 3, 2e-6);
+    }
+
+    #[test]
+    fn fewer_sensitivity_steps_keep_the_state_and_take_the_coarse_jacobians() {
+        let p = RateParams::<f64>::of(&crate::Vehicle::REFERENCE);
+        let x = [0.3, -0.2, 1.1, 0.9, 0.1, -0.3, 0.2, 0.5, -0.4, 0.2];
+        let u = [0.31, 1.2, -0.7, 0.4];
+        let fine = RateErk::<f64>::with_stages(4, 3).unwrap();
+        let coarse = RateErk::<f64>::with_stages(4, 1).unwrap();
+        let mixed = fine.with_sens_steps(1).unwrap();
+        assert_eq!(mixed.sens_steps(), 1);
+        let sens = |e: &RateErk<f64>| {
+            let (mut a, mut b) = ([[0.0; NX]; NX], [[0.0; NU]; NX]);
+            let x1 = e.simulate_sens(&RateModel, &p, &x, &u, 0.1, &mut a, &mut b);
+            (x1, a, b)
+        };
+        let (xf, af, _) = sens(&fine);
+        let (xc, ac, bc) = sens(&coarse);
+        let (xm, am, bm) = sens(&mixed);
+        // The state is the fine integrator's (`simulate`, to the bit; the sensitivity pass sums
+        // in another order: rounding); the Jacobians are the coarse ones to the bit.
+        assert_eq!(xm, fine.simulate(&RateModel, &p, &x, &u, 0.1));
+        for i in 0..NX {
+            assert!((xm[i] - xf[i]).abs() < 1e-14, "x[{i}]");
+        }
+        assert_eq!((am, bm), (ac, bc));
+        // And the coarse Jacobian differs from the fine one (else the test shows nothing):
+        // RK4's truncation error at h = 0.1 against h = 0.1 / 3.
+        let d = (0..NX)
+            .flat_map(|i| (0..NX).map(move |j| (i, j)))
+            .map(|(i, j)| (am[i][j] - af[i][j]).abs())
+            .fold(0.0, f64::max);
+        assert!(d > 1e-9 && d < 1e-3, "{d}");
+        assert_ne!(xc, xf);
+        assert!(fine.with_sens_steps(0).is_none());
+        assert!(fine.with_sens_steps(4).is_none());
     }
 
     #[test]

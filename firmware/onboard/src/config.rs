@@ -35,9 +35,15 @@ pub struct OnboardConfig {
     pub w_terminal: [f32; 10],
     /// RK4 steps per shooting interval.
     pub rk_steps: usize,
+    /// RK4 steps of the Jacobians `A`, `B` (1 to `rk_steps`); the gaps always use `rk_steps`
+    /// (`RateErk::with_sens_steps`).
+    pub rk_sens_steps: usize,
     /// QP tolerance (`f32`: 1e-5, the engine's default for `f32`).
     pub qp_tol: f32,
-    /// QP iteration limit.
+    /// Interior-point iterations per RTI step (the engine's `IpmSettings::max_iter`, one budget
+    /// for the step's QP): 1 on board, which bounds the worst step (the hover start's QP with
+    /// the thrust bound active took 7) at the price of a QP solved inexactly in that step
+    /// (docs/onboard.md).
     pub qp_max_iter: usize,
     /// How the QP is solved (`Auto`: the engine's choice for the horizon, as on the host).
     pub qp_method: QpMethod,
@@ -69,8 +75,9 @@ impl OnboardConfig {
             w_stage: W_STAGE,
             w_terminal: W_TERMINAL,
             rk_steps: 3,
+            rk_sens_steps: 3,
             qp_tol: 1e-5,
-            qp_max_iter: 50,
+            qp_max_iter: 1,
             qp_method: QpMethod::Auto,
         }
     }

@@ -23,6 +23,7 @@ pub struct OnboardNmpc<B: AsMut<[f32]> + AsRef<[f32]>> {
     hover_n: f32,
     dt_s: f32,
     rk_steps: usize,
+    rk_sens_steps: usize,
     initialized: bool,
 }
 
@@ -40,6 +41,7 @@ impl<B: AsMut<[f32]> + AsRef<[f32]>> OnboardNmpc<B> {
             hover_n: cfg.hover_thrust_n(),
             dt_s: cfg.dt_s(),
             rk_steps: cfg.rk_steps,
+            rk_sens_steps: cfg.rk_sens_steps,
             initialized: false,
         })
     }
@@ -57,7 +59,8 @@ impl<B: AsMut<[f32]> + AsRef<[f32]>> OnboardNmpc<B> {
             && cfg.qp_tol == s.qp.tol
             && cfg.qp_max_iter == s.qp.max_iter
             && cfg.qp_method == s.qp_method
-            && cfg.rk_steps == self.rk_steps;
+            && cfg.rk_steps == self.rk_steps
+            && cfg.rk_sens_steps == self.rk_sens_steps;
         if !fixed {
             return Err(Error::InvalidSettings(
                 "retune: only the weights, the input bounds and the mass change at run time",
@@ -183,7 +186,8 @@ impl OnboardConfig {
         }
     }
 
-    /// The rest of the MPC: RK4 with `rk_steps`, and the interior point for bound-only QPs.
+    /// The rest of the MPC: RK4 with `rk_steps` (the Jacobians with `rk_sens_steps`), and the
+    /// interior point for bound-only QPs.
     pub fn mpc_settings(&self) -> MpcSettings<f32> {
         MpcSettings {
             horizon: self.horizon,
@@ -192,6 +196,7 @@ impl OnboardConfig {
             w_terminal: self.w_terminal,
             rk_stages: 4,
             rk_steps: self.rk_steps,
+            rk_sens_steps: Some(self.rk_sens_steps),
             qp_tol: self.qp_tol,
             qp_max_iter: self.qp_max_iter,
             qp_method: self.qp_method,
@@ -266,6 +271,7 @@ mod tests {
             |c: &mut OnboardConfig| c.horizon = 20,
             |c: &mut OnboardConfig| c.tf_s = 2.0,
             |c: &mut OnboardConfig| c.rk_steps = 2,
+            |c: &mut OnboardConfig| c.rk_sens_steps = 2,
             |c: &mut OnboardConfig| c.qp_max_iter = 10,
             |c: &mut OnboardConfig| c.gravity_m_s2 = 9.8,
             |c: &mut OnboardConfig| c.mass_kg = 0.0,

@@ -6,7 +6,10 @@
 //! 3. **Dual active set** on the factor of `H` (path constraints, or bounds with
 //!    `active_set_bounds`), started from the previous QP's active set.
 //! 4. **Interior point** when the active-set method gives up (recorded in [`Fallbacks`]); it
-//!    factorises `H + D + G' W G` over the factor of `H`, so later rounds use it too.
+//!    factorises `H + D + G' W G` over the factor of `H`, so later rounds use it too. All its
+//!    solves of one ladder share one budget of `IpmSettings::max_iter` iterations: a bounded
+//!    work per RTI step. A solve stopped by it ends strictly inside the bounds (clipped into
+//!    them), and the ladder reports `QpNotConverged`; the next RTI step starts from there.
 //! 5. **Re-solve** when a screened-out row is violated at the solution: it joins and the QP is
 //!    solved again; on the third round every row is in.
 //!
@@ -232,6 +235,9 @@ pub(crate) fn solve<T: Real, const NX: usize, const NU: usize>(
         Method::InteriorPoint
     };
     let mut iterations = 0;
+    // Interior-point iterations so far, and the last solve's KKT residual and largest slack.
+    let mut ipm_iterations = 0;
+    let mut last_ipm = (T::ZERO, T::ZERO);
     for round in 0..ROUNDS {
         let mut outcome = None;
         if method == Method::ActiveSet {
@@ -253,10 +259,25 @@ pub(crate) fn solve<T: Real, const NX: usize, const NU: usize>(
         }
         let (solved, kkt, slack_max) = match outcome {
             Some(o) => o,
+            None if ipm_iterations >= ipm.max_iter => {
+                // The step's interior-point budget is spent: the last solution (or the
+                // unconstrained step), clipped into the box, is a valid command.
+                for i in 0..nv {
+                    w.z[i] = w.z[i].max(p.lb[i]).min(p.ub[i]);
+                }
+                (false, last_ipm.0, last_ipm.1)
+            }
             None => {
                 method = Method::InteriorPoint;
-                let (it, o) = interior_point(m, p, w, T::ONE + g_max, ipm)?;
+                // One budget of `max_iter` interior-point iterations for the whole ladder.
+                let budget = IpmSettings {
+                    max_iter: ipm.max_iter - ipm_iterations,
+                    ..*ipm
+                };
+                let (it, o) = interior_point(m, p, w, T::ONE + g_max, &budget)?;
                 iterations += it;
+                ipm_iterations += it;
+                last_ipm = (o.1, o.2);
                 o
             }
         };
@@ -602,6 +623,33 @@ mod tests {
         let info = step(&mut s);
         assert_eq!((info.status, info.qp_iterations), (Status::Converged, 0));
         assert!(!info.constraints_active);
+    }
+
+    #[test]
+    fn the_interior_point_budget_bounds_the_work_and_the_command_stays_in_the_bounds() {
+        let capped = |max_iter: usize| {
+            let d = crate::SolverSettings::default();
+            let settings = crate::SolverSettings {
+                active_set_bounds: false,
+                qp: IpmSettings { max_iter, ..d.qp },
+                ..d
+            };
+            let mut s = RtiSolver::builder(Di, ocp(1.0))
+                .settings(settings)
+                .build_owned()
+                .unwrap();
+            let info = step(&mut s);
+            (info, s.command()[0])
+        };
+        let (full, u_full) = capped(50);
+        assert_eq!(full.status, Status::Converged);
+        assert!(full.qp_iterations > 2, "{full:?}");
+        // The bound is active: the exact command is at it.
+        assert!((u_full - 1.0).abs() < 1e-6, "{u_full}");
+        let (one, u_one) = capped(1);
+        assert_eq!((one.status, one.qp_iterations), (Status::QpNotConverged, 1));
+        // One Newton step from inside the box stays inside it, towards the bound.
+        assert!(u_one > 0.5 && u_one <= 1.0, "{u_one}");
     }
 
     #[test]

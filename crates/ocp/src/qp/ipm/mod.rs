@@ -33,7 +33,10 @@ use step::Ipm;
 pub struct IpmSettings<T> {
     /// Stop when the scaled KKT residual (see [`solve_box_qp`]) is below this.
     pub tol: T,
-    /// Iteration limit.
+    /// Iteration limit. In the RTI solver's QP ladder ([`crate::qp::strategy`]) it is one
+    /// budget for all interior-point solves of an SQP iteration together, so that it bounds the
+    /// work of an RTI step; the iterate is strictly inside the bounds after every iteration, so
+    /// a solve stopped by it still gives a valid command.
     pub max_iter: usize,
     /// Fraction of the distance to the boundary a step may cover (0 < tau < 1).
     pub tau: T,
