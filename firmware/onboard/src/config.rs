@@ -75,7 +75,7 @@ impl OnboardConfig {
             w_stage: W_STAGE,
             w_terminal: W_TERMINAL,
             rk_steps: 3,
-            rk_sens_steps: 3,
+            rk_sens_steps: 1,
             qp_tol: 1e-5,
             qp_max_iter: 1,
             qp_method: QpMethod::Auto,
