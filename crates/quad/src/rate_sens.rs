@@ -101,8 +101,10 @@ impl<T: Real> RateErk<T> {
 }
 
 /// State derivative `f` and its derivative `fs` along the eight tracked directions, for a state
-/// `x` with sensitivities `s` (rows: states, columns: `[q0, T, w]`).
-#[inline(always)]
+/// `x` with sensitivities `s` (rows: states, columns: `[q0, T, w]`). Out of line on
+/// microcontrollers: one copy for the stages of both Runge-Kutta paths (flash).
+#[cfg_attr(any(target_arch = "arm", target_arch = "riscv32"), inline(never))]
+#[cfg_attr(not(any(target_arch = "arm", target_arch = "riscv32")), inline(always))]
 fn eval<T: Real>(
     x: &[T; NX],
     s: &[[T; NC]; NX],
