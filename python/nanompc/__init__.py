@@ -109,7 +109,8 @@ def _flags(values: Dict[str, Any]) -> list:
 def read_log(path) -> Dict[str, np.ndarray]:
     """A log.csv of ``nanompc sim --out`` as one numpy array per column.
 
-    Numeric columns are float64 (``qp_iters`` int64), ``status`` an array of str.
+    Numeric columns are float64 (``qp_iters`` int64), ``status`` and ``qp_fallback`` arrays of
+    str.
     """
     with open(path, newline="") as f:
         rows = list(csv.reader(f))
@@ -119,7 +120,7 @@ def read_log(path) -> Dict[str, np.ndarray]:
     cols = list(zip(*body)) if body else [()] * len(header)
     out: Dict[str, np.ndarray] = {}
     for name, col in zip(header, cols):
-        if name == "status":
+        if name in ("status", "qp_fallback"):
             out[name] = np.array(col, dtype=str)
         elif name == "qp_iters":
             out[name] = np.array(col, dtype=np.int64)
@@ -140,7 +141,7 @@ def _dataframe(log: Dict[str, np.ndarray]):
 class SimResult:
     """A finished ``sim``: the summary (the CLI's ``--json`` object) and the log.
 
-    ``log`` maps each column of log.csv (docs/outputs.md) to a numpy array; ``df`` is the same as
+    ``log`` maps each column of log.csv (README.md, "sim") to a numpy array; ``df`` is the same as
     a pandas DataFrame when pandas is installed, else None. ``pos``, ``quat``, ``vel``, ``u`` and
     ``pos_ref`` stack the columns into (steps, 3/4) arrays.
     """

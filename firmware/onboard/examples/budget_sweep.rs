@@ -29,7 +29,7 @@ fn main() {
             let mut line = format!("{sens:>10} {cap:>11} |");
             for s in [Scenario::Hover, Scenario::Helix] {
                 let buf = vec![0.0f32; OnboardNmpc::<Vec<f32>>::buffer_len(n)];
-                let mut c = match OnboardNmpc::new(&cfg, buf) {
+                let mut c = match OnboardNmpc::<Vec<f32>>::new(&cfg, buf) {
                     Ok(c) => c,
                     Err(e) => {
                         eprintln!("N = {n}: {e}");
