@@ -44,11 +44,19 @@ pub const RADIUS_M: (f32, f32) = (0.01, 5.0);
 /// active-set solution's to 5e-5 m (`obstacle_loop`'s tests).
 pub const CONSTRAINED_QP_TOL: f32 = 1e-4;
 
+/// The interior point's iteration budget per RTI step of the constrained controller
+/// ([`OnboardConfig::constrained`]). With the one iteration the bound-only controller gets, the
+/// pillar scenario keeps 0.077 m of the 0.1 m clearance its row asks for (0.113 m with this
+/// limit; measured with `obstacle_loop`'s pillar flight), so the constrained controller keeps
+/// the engine's default limit, and with it a worst step that grows with the iterations.
+pub const CONSTRAINED_QP_MAX_ITER: usize = 50;
+
 impl OnboardConfig {
     /// The configuration of the constrained controller: `self` with the interior point's
-    /// tolerance [`CONSTRAINED_QP_TOL`].
+    /// tolerance [`CONSTRAINED_QP_TOL`] and iteration budget [`CONSTRAINED_QP_MAX_ITER`].
     pub const fn constrained(mut self) -> Self {
         self.qp_tol = CONSTRAINED_QP_TOL;
+        self.qp_max_iter = CONSTRAINED_QP_MAX_ITER;
         self
     }
 }

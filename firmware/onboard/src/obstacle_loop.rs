@@ -200,7 +200,8 @@ mod tests {
     /// buffer and tolerance `tol`: (failed steps, closest approach).
     fn fly_with_active_set(tol: f32, scratch: bool) -> (u32, f32) {
         use nanompc_quad::mpc;
-        let mut cfg = OnboardConfig::reference(10);
+        // The constrained controller's settings (its iteration budget) with tolerance `tol`.
+        let mut cfg = OnboardConfig::reference(10).constrained();
         cfg.qp_tol = tol;
         let mut settings = cfg.mpc_settings().solver_settings();
         settings.active_set_scratch = scratch;
