@@ -332,6 +332,10 @@ impl<T: Real> Integrator<T, RateModel, NX, NU> for RateErk<T> {
         xs
     }
 
+    // Out of line on microcontrollers: inlined, its 3 KB frame adds to `prepare`'s own and to
+    // the Riccati factorisation's below it on the app task's deepest path (`cargo xtask
+    // firmware`'s stack check).
+    #[cfg_attr(any(target_arch = "arm", target_arch = "riscv32"), inline(never))]
     fn simulate_sens(
         &self,
         m: &RateModel,
