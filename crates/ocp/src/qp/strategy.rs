@@ -20,7 +20,9 @@ use super::riccati::{RiccatiKkt, RiccatiWork};
 use crate::constraints::PathConstraints;
 use crate::integrator::Integrator;
 use crate::model::Model;
-use crate::qp::{DenseKkt, IpmSettings, IpmVectors, KktSystem, QpStatus, SoftRows, solve_ipm};
+#[cfg(feature = "condensed")]
+use crate::qp::DenseKkt;
+use crate::qp::{IpmSettings, IpmVectors, KktSystem, QpStatus, SoftRows, solve_ipm};
 use crate::real::Real;
 use crate::rti::QpMethod;
 use crate::rti::RtiSolver;
@@ -69,6 +71,8 @@ pub struct Fallbacks {
 pub(crate) type RiccatiParts<'a, T, const NX: usize, const NU: usize> = RiccatiWork<'a, T, NX, NU>;
 
 /// Everything either KKT system of the stage QP is made of (borrowed from the solver's buffer).
+// Without the `condensed` feature the dense system's parts are carried but never read.
+#[cfg_attr(not(feature = "condensed"), allow(dead_code))]
 pub(crate) struct KktParts<'a, T, const NX: usize, const NU: usize> {
     /// The Riccati path (else the dense, condensed one).
     pub(crate) riccati: bool,
@@ -95,31 +99,31 @@ impl<T: Real, const NX: usize, const NU: usize> KktParts<'_, T, NX, NU> {
     /// The KKT system with the rows whose mask is `on` (a bundle of borrows, made for free).
     #[inline(always)]
     pub(crate) fn system<'s>(&'s mut self, on: &'s [T]) -> AnyKkt<'s, T, NX, NU> {
-        if self.riccati {
-            // Every per-stage block sliced to the horizon (equal lengths: no bounds checks).
-            let n = self.a.len();
-            let work = RiccatiWork {
-                y: &mut self.ric.y[..n],
-                l: &mut self.ric.l[..n],
-                v: &mut self.ric.v[..n],
-                dx: &mut self.ric.dx[..n + 1],
-            };
-            let (q, s, r, q_n) = (self.q, self.s, self.r, self.q_n);
-            let kkt = RiccatiKkt::new(self.a, &self.b[..n], q, s, r, q_n, work);
-            AnyKkt::Riccati(
-                kkt.with_gradient(self.g)
-                    .with_rows(self.rx, self.ru, self.nc)
-                    .with_row_mask(on),
-            )
-        } else {
+        #[cfg(feature = "condensed")]
+        if !self.riccati {
             let n = self.a.len();
             let mut k = DenseKkt::new(n * NU, self.hess, self.g, &mut *self.factor);
             k.g_rows = self.g_dense;
             k.m = (n + 1) * self.nc;
             k.hw = &mut *self.hw;
             k.row_on = on;
-            AnyKkt::Dense(k)
+            return AnyKkt::Dense(k);
         }
+        // Every per-stage block sliced to the horizon (equal lengths: no bounds checks).
+        let n = self.a.len();
+        let work = RiccatiWork {
+            y: &mut self.ric.y[..n],
+            l: &mut self.ric.l[..n],
+            v: &mut self.ric.v[..n],
+            dx: &mut self.ric.dx[..n + 1],
+        };
+        let (q, s, r, q_n) = (self.q, self.s, self.r, self.q_n);
+        let kkt = RiccatiKkt::new(self.a, &self.b[..n], q, s, r, q_n, work);
+        AnyKkt::Riccati(
+            kkt.with_gradient(self.g)
+                .with_rows(self.rx, self.ru, self.nc)
+                .with_row_mask(on),
+        )
     }
 }
 
@@ -223,7 +227,9 @@ pub(crate) fn solve<T: Real, const NX: usize, const NU: usize>(
         g_max = g_max.max(gi.abs());
     }
     // 3.-5. Active set, interior point, re-solve.
-    let mut method = if m > 0 || (cfg!(feature = "active-set") && active_set_bounds) {
+    // Without the `active-set` feature the method is not built: every QP goes to the interior
+    // point (with rows too).
+    let mut method = if cfg!(feature = "active-set") && (m > 0 || active_set_bounds) {
         Method::ActiveSet
     } else {
         Method::InteriorPoint
@@ -405,8 +411,10 @@ fn join_violated_rows<T: Real, const NX: usize, const NU: usize>(
     joined
 }
 
-/// The QP path of a solver: static dispatch between the two KKT systems.
+/// The QP path of a solver: static dispatch between the two KKT systems (the dense one only with
+/// the `condensed` feature: without it the dense row code is not linked).
 pub(crate) enum AnyKkt<'a, T, const NX: usize, const NU: usize> {
+    #[cfg(feature = "condensed")]
     Dense(DenseKkt<'a, T>),
     Riccati(RiccatiKkt<'a, T, NX, NU>),
 }
@@ -414,6 +422,7 @@ pub(crate) enum AnyKkt<'a, T, const NX: usize, const NU: usize> {
 macro_rules! dispatch {
     ($self:ident, $k:ident => $e:expr) => {
         match $self {
+            #[cfg(feature = "condensed")]
             AnyKkt::Dense($k) => $e,
             AnyKkt::Riccati($k) => $e,
         }
