@@ -90,8 +90,8 @@ pub struct SolverSettings<T> {
     pub check_unconstrained_kkt: bool,
     /// QPs with input bounds only: solve them with the dual active-set method on the prepared
     /// factor (`true`, the default; needs the cargo feature `active-set`, without which this is
-    /// ignored) or with the interior point (`false`). QPs with path constraints always try the
-    /// active-set method first.
+    /// ignored) or with the interior point (`false`). QPs with path constraints try the
+    /// active-set method first (with the feature; without it they go to the interior point).
     pub active_set_bounds: bool,
     /// Whether the buffer holds the dual active-set method's scratch (`true`, the default).
     /// Without it every QP that would try the active-set method goes to the interior point

@@ -232,8 +232,9 @@ impl Dims {
             | Block::RowQpOn
             | Block::RowVal => m,
             Block::RowSoft => soft_rows_len(m),
-            // Without rows the active-set scratch serves the bound-constrained QPs (feature).
-            Block::ActiveSet if self.active_set && (rows || cfg!(feature = "active-set")) => {
+            // The active-set method's scratch, for QPs with rows or bounds (only built with the
+            // feature `active-set`).
+            Block::ActiveSet if self.active_set && cfg!(feature = "active-set") => {
                 active_set_len(nv, m)
             }
             Block::ActiveSet => 0,
