@@ -34,6 +34,7 @@
 #[cfg(any(feature = "std", test))]
 extern crate std;
 
+mod cruise;
 mod error;
 #[cfg(feature = "std")]
 pub mod file;
@@ -50,6 +51,7 @@ mod smoothstep;
 mod steps;
 mod takeoff_cruise_land;
 
+pub use cruise::cruise;
 pub use error::TrajError;
 #[cfg(feature = "std")]
 pub use file::{FileError, FileErrorKind, FileFormat, Floor, Limits, Quantity};

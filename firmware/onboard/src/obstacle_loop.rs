@@ -275,7 +275,8 @@ mod tests {
     #[test]
     fn the_cruise_is_the_hosts() {
         use nanompc_traj::Trajectory;
-        let host = nanompc_sim_free_cruise();
+        // The host's pillar reference: the same cruise in f64 (nanompc_sim's scenario).
+        let host = nanompc_traj::cruise([0.0, 0.0, 1.0], [4.0, 0.0, 1.0], 0.9, 1.5, 0.0).unwrap();
         let pieces = pillar_reference();
         let mine = Piecewise {
             pieces: &pieces,
@@ -290,49 +291,6 @@ mod tests {
                 assert!((a.vel[j] as f64 - b.vel[j]).abs() < 2e-6, "t {t} vel {j}");
             }
         }
-    }
-
-    /// The host's cruise (nanompc_sim::scenario::cruise) rebuilt from nanompc-traj's pieces in
-    /// f64, the crate this one depends on.
-    fn nanompc_sim_free_cruise() -> nanompc_traj::PiecewisePoly {
-        let (v, tr, len) = (0.9f64, 1.5f64, 4.0f64);
-        let c = |k: [f64; 8], s0: f64, d: f64| {
-            let mut coeffs = [[0.0; 8]; 4];
-            coeffs[0] = k;
-            coeffs[0][0] += s0;
-            coeffs[2][0] = 1.0;
-            nanompc_traj::Piece {
-                duration_s: d,
-                coeffs,
-            }
-        };
-        let up = [
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            2.5 * v / tr.powi(3),
-            -3.0 * v / tr.powi(4),
-            v / tr.powi(5),
-            0.0,
-        ];
-        let flat = [0.0, v, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
-        let down = [
-            0.0,
-            v,
-            0.0,
-            0.0,
-            -2.5 * v / tr.powi(3),
-            3.0 * v / tr.powi(4),
-            -v / tr.powi(5),
-            0.0,
-        ];
-        nanompc_traj::PiecewisePoly::from_pieces(&[
-            c(up, 0.0, tr),
-            c(flat, 0.5 * v * tr, (len - v * tr) / v),
-            c(down, len - 0.5 * v * tr, tr),
-        ])
-        .unwrap()
     }
 
     #[test]

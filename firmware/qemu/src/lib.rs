@@ -49,6 +49,20 @@ static mut COST_PREP: [u32; MAX_STEPS] = [0; MAX_STEPS];
 static mut COST_FB: [u32; MAX_STEPS] = [0; MAX_STEPS];
 static mut COST_RTI: [u32; MAX_STEPS] = [0; MAX_STEPS];
 
+/// Calibrates the instruction counter, prints the calibration and checks one count per
+/// instruction.
+pub(crate) fn calibrated(checks: &mut Checks) -> probe::Calibration {
+    let cal = probe::calibrate();
+    kv("calib_read_overhead", cal.overhead as u64);
+    kv("calib_loop_1000", cal.loop_1000 as u64);
+    kv("calib_loop_3000", cal.loop_3000 as u64);
+    checks.check(
+        cal.one_per_instruction(),
+        "instruction counter: +4000 for 2000 more loop iterations (one count per instruction)",
+    );
+    cal
+}
+
 /// Builds the controller straight into its static slot, as the firmware's task init does; never
 /// inlined, so its stack use is measured below the caller's frame.
 #[inline(never)]
@@ -112,14 +126,7 @@ pub unsafe fn program(n: usize, buf: *mut f32, len: usize) -> ! {
         .u(n as u64)
         .end();
 
-    let cal = probe::calibrate();
-    kv("calib_read_overhead", cal.overhead as u64);
-    kv("calib_loop_1000", cal.loop_1000 as u64);
-    kv("calib_loop_3000", cal.loop_3000 as u64);
-    checks.check(
-        cal.one_per_instruction(),
-        "instruction counter: +4000 for 2000 more loop iterations (one count per instruction)",
-    );
+    let cal = calibrated(&mut checks);
 
     let cfg = OnboardConfig::reference(n);
     let steps = (20.0 / cfg.dt_s() + 0.5) as usize;

@@ -115,14 +115,7 @@ pub unsafe fn program<const R: usize>(
         .s(", rows per stage ")
         .u(R as u64)
         .end();
-    let cal = probe::calibrate();
-    kv("calib_read_overhead", cal.overhead as u64);
-    kv("calib_loop_1000", cal.loop_1000 as u64);
-    kv("calib_loop_3000", cal.loop_3000 as u64);
-    checks.check(
-        cal.one_per_instruction(),
-        "instruction counter: +4000 for 2000 more loop iterations (one count per instruction)",
-    );
+    let cal = crate::calibrated(&mut checks);
     let cfg = OnboardConfig::reference(n).constrained();
     kv("horizon", n as u64);
     kv("steps", STEPS as u64);
